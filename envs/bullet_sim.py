@@ -1,0 +1,82 @@
+"""The one place that owns a PyBullet client: connection, time step, gravity, body loading, rendering.
+
+Each env makes its own :class:`BulletSim` (DIRECT mode), so many envs per process are safe. The
+physics runs at the device's 1 kHz loop with one solver sub-step.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence, Tuple
+
+import numpy as np
+import pybullet as pb
+from pybullet_utils import bullet_client
+
+
+class BulletSim:
+    """A headless PyBullet world stepping at ``dt`` seconds."""
+
+    def __init__(self, dt: float = 1e-3, gravity: Sequence[float] = (0.0, 0.0, -9.81),
+                 solver_iterations: int = 50) -> None:
+        self.client = bullet_client.BulletClient(connection_mode=pb.DIRECT)
+        self.dt = dt
+        self.client.setPhysicsEngineParameter(fixedTimeStep=dt, numSubSteps=0,
+                                              numSolverIterations=solver_iterations,
+                                              deterministicOverlappingPairs=1)
+        self.set_gravity(gravity)
+
+    def set_gravity(self, gravity: Sequence[float]) -> None:
+        self.gravity = tuple(float(g) for g in gravity)
+        self.client.setGravity(*self.gravity)
+
+    def load_urdf(self, path: Path | str, position: Sequence[float] = (0.0, 0.0, 0.0),
+                  orientation: Sequence[float] = (0.0, 0.0, 0.0, 1.0), fixed: bool = True) -> int:
+        return self.client.loadURDF(str(path), basePosition=list(position), baseOrientation=list(orientation),
+                                    useFixedBase=fixed, flags=pb.URDF_USE_INERTIA_FROM_FILE)
+
+    def joint_indices(self, body: int) -> dict[str, int]:
+        """Joint name -> index of a body."""
+        c = self.client
+        return {c.getJointInfo(body, i)[1].decode(): i for i in range(c.getNumJoints(body))}
+
+    def link_indices(self, body: int) -> dict[str, int]:
+        """Link name -> index of a body (the base is -1)."""
+        c = self.client
+        out = {c.getBodyInfo(body)[0].decode(): -1}
+        for i in range(c.getNumJoints(body)):
+            out[c.getJointInfo(body, i)[12].decode()] = i
+        return out
+
+    def free_joints(self, body: int, joints: Sequence[int]) -> None:
+        """Disable the default velocity motors so TORQUE_CONTROL acts alone (bullet3 #1562, #2135)."""
+        self.client.setJointMotorControlArray(body, list(joints), pb.VELOCITY_CONTROL,
+                                              forces=[0.0] * len(joints))
+        for j in joints:
+            self.client.changeDynamics(body, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0)
+        self.client.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0)
+
+    def step(self) -> None:
+        self.client.stepSimulation()
+
+    def render(self, target: Sequence[float], distance: float, yaw: float, pitch: float,
+               up_axis: int = 2, width: int = 480, height: int = 360) -> np.ndarray:
+        """RGB image (height, width, 3) uint8 from the headless TinyRenderer."""
+        c = self.client
+        view = c.computeViewMatrixFromYawPitchRoll(cameraTargetPosition=list(target), distance=distance,
+                                                   yaw=yaw, pitch=pitch, roll=0.0, upAxisIndex=up_axis)
+        proj = c.computeProjectionMatrixFOV(fov=45.0, aspect=width / height, nearVal=0.01, farVal=2.0)
+        _, _, rgba, _, _ = c.getCameraImage(width, height, view, proj, renderer=pb.ER_TINY_RENDERER)
+        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
+
+    def close(self) -> None:
+        try:
+            self.client.disconnect()
+        except pb.error:
+            pass
+
+
+def joint_states(sim: BulletSim, body: int, joints: Sequence[int]) -> Tuple[list, list]:
+    """Positions and velocities of ``joints`` in one ``getJointStates`` call."""
+    states = sim.client.getJointStates(body, joints)
+    return [s[0] for s in states], [s[1] for s in states]

@@ -1,0 +1,247 @@
+"""``TendonHand/FingerBench-v0``: one PSF module on the paper's finger test bench (Fig. 9a/9c)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Dict, Optional, Tuple
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from hand_urdf.params import DEFAULT_HAND, HandParams, preload as preload_by_name
+from hand_urdf.urdf_builder import URDF_DIR
+
+from .actuator import SeaCalibration, SeriesElasticActuator, TensionSensor
+from .bullet_sim import BulletSim
+from .objects import GRASPS, CylinderObject, cylinder_centre, material
+from .psf_module import PsfModule
+
+ORIENTATIONS = ("sideways", "palm_down")
+
+
+def gravity_in_finger_frame(orientation: str, g: float = 9.81) -> Tuple[float, float, float]:
+    """World gravity expressed in the finger frame (x forward, z dorsal, joint axes +y).
+
+    ``palm_down``: palm faces the floor, gravity pulls toward the palm (-z) and assists flexion.
+    ``sideways``: palm faces sideways, gravity lies along the joint axes and exerts no joint torque.
+    """
+    if orientation == "palm_down":
+        return (0.0, 0.0, -g)
+    if orientation == "sideways":
+        return (0.0, -g, 0.0)
+    raise ValueError(f"orientation must be one of {ORIENTATIONS}, got {orientation!r}")
+
+
+def calibrate_on_load_cell(hand: HandParams, rng: np.random.Generator, points: int = 200,
+                           max_tension: float = 45.0) -> SeaCalibration:
+    """Fit eq. (3) by least squares against a simulated load cell (0 -> 45 N), as on the real bench."""
+    sea = SeriesElasticActuator(hand.sea)
+    sensor = TensionSensor(hand.sensor, rng, noise=True)
+    tensions = np.linspace(0.0, max_tension, points)
+    codes = [sensor.code(sea.block_displacement(t / hand.sea.k_sea)) for t in tensions]
+    return SeaCalibration.fit(codes, tensions)
+
+
+def randomised_hand(hand: HandParams, rng: np.random.Generator) -> HandParams:
+    """Unit-to-unit variation of the parts the URDF does not fix (springs, SEA, sensor, pad, motor)."""
+    def scale(x: float, rel: float) -> float:
+        return float(x * (1.0 + rel * rng.uniform(-1.0, 1.0)))
+
+    return dataclasses.replace(
+        hand,
+        sea=dataclasses.replace(hand.sea, k_sea=scale(hand.sea.k_sea, 0.03)),
+        springs=dataclasses.replace(hand.springs,
+                                    stiffness_per_spring=scale(hand.springs.stiffness_per_spring, 0.05)),
+        sensor=dataclasses.replace(hand.sensor, pot_length=scale(hand.sensor.pot_length, 0.02),
+                                   block_zero_position=hand.sensor.block_zero_position
+                                   + float(rng.uniform(-1e-4, 1e-4))),
+        pad=dataclasses.replace(hand.pad, stiffness=scale(hand.pad.stiffness, 0.10)),
+        motor=dataclasses.replace(hand.motor, no_load_speed=scale(hand.motor.no_load_speed, 0.03)),
+    )
+
+
+class FingerBenchEnv(gym.Env):
+    """One PSF module (finger + MPC-SEA) on a fixture, optionally facing the 50 mm test cylinder.
+
+    The device's view: the observation is what the Teensy reads, never simulator state.
+
+    **Observation** ``Box(2,) float32`` (``observation="calibrated"``, default)
+
+    =====  ==========================================  ======  ==========================
+    index  element                                     unit    range
+    =====  ==========================================  ======  ==========================
+    0      tendon tension, ADC code through eq. (3)    N       [T(code 0), T(code 2047)]
+    1      tendon excursion, encoder counts x m/count  m       spool range [-0.010, 0.045]
+    =====  ==========================================  ======  ==========================
+
+    With ``observation="raw"`` the same two elements are the integer ADC code (0..2047) and the
+    encoder count, as float32.
+
+    **Action** ``Box(1,) float32`` in [-1, 1]: motor PWM duty (+ reels the tendon in = flexes). |duty|
+    below the 3 % dead band does not move the motor; the gearbox holds the spool at zero duty.
+
+    **Reward** 0 (a measurement bench, not a task); **termination** never; **truncation** by the
+    registered ``max_episode_steps`` (5000 ticks = 5 s). One step is one 1 ms control tick.
+
+    **info**: ``tick``, ``q_mcp``/``q_pip`` true absolute joint angles [rad], ``tension`` true [N],
+    ``excursion`` true [m], ``tendon_length`` l(q) [m], ``adc_code``, ``encoder_count``,
+    ``contact_proximal``/``contact_distal`` (bool), ``force_proximal``/``force_distal`` normal contact
+    force sums [N], ``pad_compression`` [m], ``object_deformation`` [m].
+
+    **Options** (constructor): ``finger`` (index, middle, ring, little), ``orientation`` (sideways,
+    palm_down), ``preload`` (late_pip 36/32 deg, early_pip 28/12 deg), ``obj`` (None, adaptive,
+    distal_only), ``stiffness`` (rigid, soft12, soft6, soft3), ``sensor_noise`` (ADC noise on),
+    ``randomise`` (unit variation of springs/SEA/sensor/pad/motor, object placement +-1 mm; the device
+    then calibrates eq. (3) on a simulated load cell), ``routing_friction`` (Coulomb coefficient),
+    ``hand`` (a :class:`HandParams`).
+
+    **Version history**: v0 - initial release.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(self, finger: str = "middle", orientation: str = "sideways", preload: str = "late_pip",
+                 obj: Optional[str] = None, stiffness: str = "rigid", sensor_noise: bool = True,
+                 randomise: bool = False, routing_friction: float = 0.0, observation: str = "calibrated",
+                 hand: HandParams = DEFAULT_HAND, render_mode: Optional[str] = None) -> None:
+        if obj is not None and obj not in GRASPS:
+            raise ValueError(f"obj must be None or one of {GRASPS}, got {obj!r}")
+        if observation not in ("calibrated", "raw"):
+            raise ValueError(f"observation must be 'calibrated' or 'raw', got {observation!r}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.nominal_hand = hand
+        self.finger_name = hand.finger(finger).name
+        self.gravity = gravity_in_finger_frame(orientation)
+        self.orientation = orientation
+        self.spring_preload = preload_by_name(preload)
+        self.obj = obj
+        self.material = material(stiffness)
+        self.sensor_noise = sensor_noise
+        self.randomise = randomise
+        self.routing_friction = routing_friction
+        self.observation_mode = observation
+        self.render_mode = render_mode
+        nominal_cal = SeaCalibration.nominal(hand.sea, hand.sensor)
+        lo_code, hi_code = 0, hand.sensor.adc_max_code
+        x_lo, x_hi = hand.motor.excursion_range
+        if observation == "calibrated":
+            # randomised units calibrate to slightly different lines: widen by 10 % to contain them
+            t_lo, t_hi = nominal_cal.tension(lo_code), nominal_cal.tension(hi_code)
+            span = t_hi - t_lo
+            low = np.array([t_lo - 0.1 * span, x_lo - 1e-4], dtype=np.float32)
+            high = np.array([t_hi + 0.1 * span, x_hi + 1e-4], dtype=np.float32)
+        else:
+            per = hand.motor.excursion_per_count
+            low = np.array([lo_code, math.floor(x_lo / per) - 1], dtype=np.float32)
+            high = np.array([hi_code, math.floor(x_hi / per) + 1], dtype=np.float32)
+        self.observation_space = spaces.Box(low=low, high=high, dtype=np.float32)
+        self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(1,), dtype=np.float32)
+        self.sim: Optional[BulletSim] = None
+        self.module: Optional[PsfModule] = None
+        self.object: Optional[CylinderObject] = None
+        self.tick = 0
+
+    # ------------------------------------------------------------------ scene
+    def _build(self, rng: np.random.Generator) -> None:
+        if self.sim is not None:
+            self.sim.close()
+        hand = randomised_hand(self.nominal_hand, rng) if self.randomise else self.nominal_hand
+        self.hand = hand
+        calibration = (calibrate_on_load_cell(hand, rng) if self.randomise
+                       else SeaCalibration.nominal(hand.sea, hand.sensor))
+        sim = BulletSim(dt=hand.dt, gravity=self.gravity)
+        body = sim.load_urdf(URDF_DIR / f"finger_{self.finger_name}.urdf")
+        finger = hand.finger(self.finger_name)
+        self.module = PsfModule(sim, body, "f", finger, hand, self.spring_preload, calibration,
+                                rng if self.sensor_noise else None, sensor_noise=self.sensor_noise,
+                                routing_friction=self.routing_friction)
+        self.object = None
+        if self.obj is not None:
+            u, v = cylinder_centre(finger, hand.pad, self.obj)
+            if self.randomise:
+                u, v = u + float(rng.uniform(-1e-3, 1e-3)), v + float(rng.uniform(-1e-3, 1e-3))
+            self.object = CylinderObject(sim, (u, v), self.material, self.gravity)
+        self.sim = sim
+        self.finger_body = body
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
+        super().reset(seed=seed)
+        # the scene is rebuilt from the env's generator: same seed -> same unit, noise and placement
+        self._build(self.np_random)
+        if self.object is not None:
+            self.object.reset()
+        self.module.reset()
+        self.tick = 0
+        return self._observation(), self._info()
+
+    def step(self, action):
+        if self.module is None:
+            raise RuntimeError("call reset() before step()")
+        duty = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
+        self.module.actuate(duty)
+        if self.object is not None:
+            self.object.actuate()
+        self.sim.step()
+        self.tick += 1
+        if self.object is not None:
+            self.object.sense()
+        obs = self._observation()
+        return obs, 0.0, False, False, self._info()
+
+    def _observation(self) -> np.ndarray:
+        m = self.module
+        code, count = m.sense()
+        self._code, self._count = code, count
+        if self.observation_mode == "raw":
+            return np.array([code, count], dtype=np.float32)
+        return np.array([m.measured_tension(code), m.measured_excursion(count)], dtype=np.float32)
+
+    def _contacts(self) -> Tuple[float, float]:
+        if self.object is None:
+            return 0.0, 0.0
+        prox, dist = 0.0, 0.0
+        m = self.module
+        for cp in self.sim.client.getContactPoints(bodyA=self.finger_body, bodyB=self.object.body):
+            if cp[3] == m.proximal_link:
+                prox += cp[9]
+            elif cp[3] in m.distal_links:
+                dist += cp[9]
+        return prox, dist
+
+    def _info(self) -> Dict[str, Any]:
+        m = self.module
+        prox, dist = self._contacts()
+        return {
+            "tick": self.tick,
+            "q_mcp": m.q[0],
+            "q_pip": m.q[1],
+            "tension": m.tension,
+            "excursion": m.motor.excursion,
+            "tendon_length": m.tendon_length,
+            "adc_code": self._code,
+            "encoder_count": self._count,
+            "contact_proximal": prox > 0.0,
+            "contact_distal": dist > 0.0,
+            "force_proximal": prox,
+            "force_distal": dist,
+            "pad_compression": m.q[2],
+            "object_deformation": self.object.deformation if self.object is not None else 0.0,
+        }
+
+    def render(self):
+        if self.render_mode != "rgb_array" or self.sim is None:
+            return None
+        # the camera's up is against gravity so the picture shows the bench as mounted
+        up = int(np.argmax(np.abs(self.gravity)))
+        return self.sim.render(target=(0.05, 0.0, -0.02), distance=0.25, yaw=0.0, pitch=-5.0 if up == 2 else 0.0,
+                               up_axis=up)
+
+    def close(self) -> None:
+        if self.sim is not None:
+            self.sim.close()
+            self.sim = None
+            self.module = None

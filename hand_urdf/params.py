@@ -1,0 +1,289 @@
+"""The hand's single parameter source (paper Table I plus every geometric choice the paper leaves open).
+
+Everything that describes the hardware lives here, as frozen dataclasses in SI units (m, rad, kg, N,
+N/m, N*m/rad, s). The paper's units appear only in field names that say so (``*_deg``) and in the
+rationale comments. Each field the paper does not give carries a one-line rationale: these values are
+*ours*, chosen so that the simulated PSF module reproduces the paper's measured behaviour (closing time
+1.3 s, late-PIP sequence, contact angles of Table III, loading slopes); ``DESIGN.md`` lists the targets.
+
+Geometry convention (used by :mod:`hand_urdf.tendon` and the URDF builder): each phalanx has a planar
+frame (u, v) with u along the phalanx toward the fingertip and v toward the palmar side; a joint at
+absolute angle q rotates the child frame by +q (flexion turns u toward v). In 3-D link frames u = +x,
+v = -z and the joint axis is +y. Absolute joint angles q are what PyBullet reports; the paper's
+theta = q - q_init (Table II "initial offsets").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Tuple
+
+DEG = math.pi / 180.0
+GRAVITY = 9.81  # m/s^2
+
+Vec2 = Tuple[float, float]
+
+
+@dataclass(frozen=True)
+class SeaParams:
+    """MPC-SEA spring stage (paper Section II-A, eqs. (1)-(3))."""
+
+    # Table I: 5.44 N/mm. Four parallel springs behind a 2:1 moving pulley: the tendon sees
+    # T = 2*k*dx_sb with dx_sb = (x - l)/2, i.e. T = k*(x - l) (energy eq. (4)).
+    k_sea: float = 5440.0
+    # x_sb,max of eq. (12): 4.6 mm of sliding-block travel = 50.0 N of tendon tension, just above the
+    # 49 N stall so that the motor, not the end stop, limits the tension in normal use.
+    sliding_block_travel: float = 4.6e-3
+    # Stiffness once the block bottoms out (cable + housing); 20x k_sea keeps 1 kHz stepping stable.
+    end_stop_stiffness: float = 20 * 5440.0
+
+    @property
+    def max_tension(self) -> float:
+        """Tension [N] at which the sliding block reaches its travel limit."""
+        return 2.0 * self.k_sea * self.sliding_block_travel
+
+
+@dataclass(frozen=True)
+class MotorParams:
+    """380:1 micro metal gearmotor with 12 CPR magnetic encoder, on the SEA spool."""
+
+    gear_ratio: float = 380.0  # paper Section II-A
+    encoder_cpr: int = 12  # counts per motor revolution (both edges of both channels)
+    # 28.9 mm/s at ~84 rpm no-load output speed of a 380:1 micro gearmotor -> 3.3 mm spool radius.
+    spool_radius: float = 3.3e-3
+    no_load_speed: float = 28.9e-3  # Table I, tendon speed [m/s] at full duty, no load
+    stall_tension: float = 49.0  # Table I max tension [N], taken as the stall end of the speed-torque line
+    # Rotor + reflected inertia: a micro gearmotor reaches speed in ~10 ms (mechanical time constant).
+    time_constant: float = 0.010
+    # Below this |duty| the motor does not overcome cogging/gear friction (typical 3 % PWM dead band).
+    deadband_duty: float = 0.03
+    # Spool end stops [m]: cable fully paid out / fully wound (the finger needs ~23 mm + SEA stretch).
+    excursion_range: Tuple[float, float] = (-10.0e-3, 45.0e-3)
+
+    @property
+    def excursion_per_count(self) -> float:
+        """Tendon excursion [m] per encoder count (about 4.5 um)."""
+        return 2.0 * math.pi * self.spool_radius / (self.gear_ratio * self.encoder_cpr)
+
+
+@dataclass(frozen=True)
+class TensionSensorParams:
+    """Film potentiometer on the sliding block, read by an ADS1015 (eqs. (1)-(3))."""
+
+    pot_length: float = 10.0e-3  # L_p: a 10 mm active track covers the 4.6 mm block travel with margin
+    block_zero_position: float = 1.0e-3  # x_0: plunger sits 1 mm into the track at zero tension
+    v_ref: float = 3.3  # paper Section II-C
+    # ADS1015 PGA +-4.096 V: the smallest range that still covers V_ref = 3.3 V (2 mV/LSB); single-ended
+    # inputs use only the positive codes 0..2047.
+    adc_full_scale: float = 4.096
+    adc_bits: int = 12
+    adc_noise_lsb: float = 0.5  # rms input-referred noise incl. wiper noise (0.3-1 LSB typical)
+
+    @property
+    def adc_lsb(self) -> float:
+        """Volts per ADC code."""
+        return self.adc_full_scale / 2 ** (self.adc_bits - 1)
+
+    @property
+    def adc_max_code(self) -> int:
+        """Largest single-ended code (positive full scale)."""
+        return 2 ** (self.adc_bits - 1) - 1
+
+
+@dataclass(frozen=True)
+class JointSpringParams:
+    """Two torsional extension springs per joint (Table I)."""
+
+    stiffness_per_spring: float = 0.86e-3 / DEG  # 0.86 N*mm/deg = 0.0493 N*m/rad
+    springs_per_joint: int = 2
+
+    @property
+    def joint_stiffness(self) -> float:
+        """Total spring stiffness of one joint [N*m/rad]."""
+        return self.springs_per_joint * self.stiffness_per_spring
+
+
+@dataclass(frozen=True)
+class SpringPreload:
+    """Preload angles of the MCP and PIP springs (paper Section IV-C)."""
+
+    name: str
+    mcp_deg: float
+    pip_deg: float
+
+    @property
+    def mcp(self) -> float:
+        return self.mcp_deg * DEG
+
+    @property
+    def pip(self) -> float:
+        return self.pip_deg * DEG
+
+
+LATE_PIP = SpringPreload("late_pip", 36.0, 32.0)  # the paper's final design
+EARLY_PIP = SpringPreload("early_pip", 28.0, 12.0)
+PRELOADS = {p.name: p for p in (LATE_PIP, EARLY_PIP)}
+
+
+@dataclass(frozen=True)
+class FingerRouting:
+    """Tendon routing elements of a 2nd-5th finger (eqs. (5)-(8), Fig. 5).
+
+    Positions are (u, v) in metres, relative to the joint axis they belong to. The values were chosen
+    (by the quasi-static sweep recorded in the foundation issue note) so that with the late-PIP preload
+    the PIP starts only once the MCP is near 58 deg and the free finger closes in about 1.3 s.
+    """
+
+    bushing_radius: float = 2.0e-3  # r: 4 mm OD oilless bushing on a 2 mm pin
+    # MCP: bushing A on the palm side of the metacarpal and bushing B on the proximal phalanx; the tendon
+    # crosses between them (internal tangent) below theta_c and runs on one side of both above it.
+    mcp_base_bushing: Vec2 = (-10.8e-3, 10.8e-3)
+    mcp_phalanx_bushing: Vec2 = (10.8e-3, 5.4e-3)
+    mcp_switch_angle: float = 50.0 * DEG  # theta_c, as an absolute MCP angle
+    # PIP: bushing on the proximal phalanx, cable knot on the distal phalanx (eq. (5)).
+    pip_bushing: Vec2 = (-10.8e-3, 3.6e-3)
+    pip_knot: Vec2 = (10.8e-3, 3.6e-3)
+
+
+@dataclass(frozen=True)
+class ThumbRouting:
+    """Thumb IP routing: one bushing and a knot, the same form as the PIP (eq. (5))."""
+
+    bushing_radius: float = 2.0e-3
+    ip_bushing: Vec2 = (-10.8e-3, 3.6e-3)
+    ip_knot: Vec2 = (10.8e-3, 3.6e-3)
+
+
+@dataclass(frozen=True)
+class FingerParams:
+    """One 2nd-5th finger (PSF module): two phalanges, two joints."""
+
+    name: str
+    proximal_length: float  # MCP axis to PIP axis [m]
+    distal_length: float  # PIP axis to fingertip [m]
+    proximal_mass: float  # [kg]
+    distal_mass: float  # [kg], without the silicone pad
+    width: float = 18.0e-3  # lateral size of a phalanx (fits the 17.6 mm thick SEA pitch)
+    thickness: float = 16.0e-3  # dorso-palmar size; joint axes sit at mid-thickness
+    initial_angle: float = 15.0 * DEG  # Table I; held by the extension stop
+    mcp_rom: float = 90.0 * DEG  # Table I, absolute upper limit
+    pip_rom: float = 100.0 * DEG  # Table I
+    # Oilless-bushing joint damping: ~0.3 of critical for the SEA-stiffened joint, keeps 1 kHz stable.
+    mcp_damping: float = 4.0e-3  # N*m*s/rad
+    pip_damping: float = 8.0e-4
+    routing: FingerRouting = field(default_factory=FingerRouting)
+
+    @property
+    def length(self) -> float:
+        return self.proximal_length + self.distal_length
+
+
+@dataclass(frozen=True)
+class FingertipPad:
+    """Silicone (KE-1300T) fingertip pad: a lumped normal compliance on the distal phalanx.
+
+    The paper puts the rigid loading slope's shortfall from k_sea (4.26 vs 5.44 N/mm) down to this pad.
+    """
+
+    thickness: float = 2.5e-3
+    start_fraction: float = 0.3  # the pad covers the distal phalanx from 30 % of its length to the tip
+    # Normal stiffness tuned so that the rigid-object loading slope is ~4.26 N/mm (Table III).
+    stiffness: float = 1500.0  # N/m
+    damping: float = 1.5  # N*s/m
+    travel: float = 2.0e-3  # compression before the pad bottoms on the phalanx
+    mass: float = 1.5e-3
+    lateral_friction: float = 1.2  # silicone on PA12/TPU
+    phalanx_friction: float = 0.5  # printed phalanx surface
+
+
+@dataclass(frozen=True)
+class ThumbParams:
+    """Thumb: CMC rotation (603:1 worm gear, position-controlled) and one IP flexion joint."""
+
+    metacarpal_length: float = 45.0e-3
+    distal_length: float = 38.0e-3
+    metacarpal_mass: float = 14.0e-3
+    distal_mass: float = 10.5e-3
+    width: float = 19.0e-3
+    thickness: float = 17.0e-3
+    initial_angle: float = 10.0 * DEG  # Table I thumb IP initial angle
+    ip_rom: float = 77.0 * DEG  # Table I
+    ip_preload_deg: float = 30.0  # ours: same order as the finger preloads
+    ip_damping: float = 8.0e-4
+    cmc_range: Tuple[float, float] = (0.0, 100.0 * DEG)  # opposition rotation range
+    cmc_worm_ratio: float = 603.0  # paper Section II-B
+    cmc_speed: float = 1.2  # rad/s output speed of the worm-gear motor (ours)
+    routing: ThumbRouting = field(default_factory=ThumbRouting)
+
+
+# 2nd-5th fingers share one design with slightly different lengths (paper Section II-B). The middle
+# finger is Table I's 98.5 mm; the others follow human proportions. Masses scale with length so that
+# the middle finger weighs 28.6 g (Table I) including its pad.
+def _finger(name: str, proximal: float, distal: float) -> FingerParams:
+    pad = FingertipPad().mass
+    total = 28.6e-3 * (proximal + distal) / 98.5e-3
+    return FingerParams(
+        name=name,
+        proximal_length=proximal,
+        distal_length=distal,
+        proximal_mass=total * proximal / (proximal + distal),
+        distal_mass=total * distal / (proximal + distal) - pad,
+    )
+
+
+INDEX = _finger("index", 50.0e-3, 44.0e-3)
+MIDDLE = _finger("middle", 52.0e-3, 46.5e-3)
+RING = _finger("ring", 50.5e-3, 45.0e-3)
+LITTLE = _finger("little", 44.0e-3, 39.5e-3)
+FINGERS = {f.name: f for f in (INDEX, MIDDLE, RING, LITTLE)}
+
+
+@dataclass(frozen=True)
+class PalmParams:
+    """Palm housing with the six SEAs; sized so that hand length is 213.5 mm (Table I)."""
+
+    length: float = 115.0e-3  # wrist to middle-finger MCP axis: 115 + 98.5 = 213.5 mm
+    width: float = 88.0e-3
+    thickness: float = 30.0e-3
+    finger_pitch: float = 21.0e-3  # lateral spacing of the finger MCPs
+    # MCP axis positions (x forward, y lateral, z dorsal) in the palm frame, index to little.
+    mcp_x: Tuple[float, float, float, float] = (111.0e-3, 115.0e-3, 112.0e-3, 106.0e-3)
+    thumb_base: Tuple[float, float, float] = (35.0e-3, 40.0e-3, -8.0e-3)
+    hand_mass: float = 0.513  # Table I total, the palm link takes what the digits do not
+
+
+@dataclass(frozen=True)
+class HandParams:
+    """The whole hand: everything the simulator and the models read."""
+
+    sea: SeaParams = field(default_factory=SeaParams)
+    motor: MotorParams = field(default_factory=MotorParams)
+    sensor: TensionSensorParams = field(default_factory=TensionSensorParams)
+    springs: JointSpringParams = field(default_factory=JointSpringParams)
+    pad: FingertipPad = field(default_factory=FingertipPad)
+    fingers: Tuple[FingerParams, ...] = (INDEX, MIDDLE, RING, LITTLE)
+    thumb: ThumbParams = field(default_factory=ThumbParams)
+    palm: PalmParams = field(default_factory=PalmParams)
+    control_rate_hz: float = 1000.0  # Teensy loop (paper Section II-C)
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.control_rate_hz
+
+    def finger(self, name: str) -> FingerParams:
+        for f in self.fingers:
+            if f.name == name:
+                return f
+        raise ValueError(f"finger must be one of {[f.name for f in self.fingers]}, got {name!r}")
+
+
+DEFAULT_HAND = HandParams()
+
+
+def preload(name: str) -> SpringPreload:
+    """Look up a preload by name (``late_pip`` or ``early_pip``)."""
+    try:
+        return PRELOADS[name]
+    except KeyError:
+        raise ValueError(f"preload must be one of {sorted(PRELOADS)}, got {name!r}") from None
