@@ -53,6 +53,8 @@ MATERIALS: Dict[str, Material] = {
 GRASPS = ("adaptive", "distal_only")
 # Contact angles (absolute, deg) the fixture is placed for: Table III "actual" angles, rigid object.
 CONTACT_ANGLES_DEG = {"adaptive": (44.2, 54.8), "distal_only": (57.6, 15.0)}
+# Where along the distal phalanx the distal-only grasp touches (fraction of its length from the PIP).
+DISTAL_ONLY_CONTACT_FRACTION = 0.8
 
 
 def material(name: str) -> Material:
@@ -85,7 +87,7 @@ def cylinder_centre(finger: FingerParams, pad: FingertipPad, grasp: str,
         a = np.vstack([n1, n2])
         b = np.array([half + radius, n2 @ pip + half + pad.thickness + radius])
         return tuple(np.linalg.solve(a, b))  # type: ignore[return-value]
-    point = pip + r12 @ np.array([0.8 * finger.distal_length, half + pad.thickness])
+    point = pip + r12 @ np.array([DISTAL_ONLY_CONTACT_FRACTION * finger.distal_length, half + pad.thickness])
     return tuple(point + radius * n2)  # type: ignore[return-value]
 
 

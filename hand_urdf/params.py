@@ -189,9 +189,9 @@ class FingertipPad:
     thickness: float = 2.5e-3
     start_fraction: float = 0.3  # the pad covers the distal phalanx from 30 % of its length to the tip
     # Normal stiffness tuned so that the rigid-object loading slope is ~4.26 N/mm (Table III).
-    stiffness: float = 1500.0  # N/m
-    damping: float = 1.5  # N*s/m
-    travel: float = 2.0e-3  # compression before the pad bottoms on the phalanx
+    stiffness: float = 1000.0  # N/m
+    damping: float = 1.0  # N*s/m
+    travel: float = 2.2e-3  # compression before the pad bottoms on the phalanx
     mass: float = 1.5e-3
     lateral_friction: float = 1.2  # silicone on PA12/TPU
     phalanx_friction: float = 0.5  # printed phalanx surface
