@@ -3,9 +3,9 @@
 Soft-object model (chosen by measurement, see ``experiments/soft_model_choice``): a *lumped compliant
 object*, i.e. a rigid static core carrying a rigid cylindrical shell on two prismatic joints in the
 finger's flexion plane, held by an isotropic linear spring-damper. PyBullet's per-body
-``contactStiffness`` was the other candidate; measured against a static load it gave a nonlinear law
-2-13x stiffer than the set value and let a 20 N load tunnel through at 500 N/m, so it cannot give the
-known force-deflection law the estimator is evaluated against. The shell law is exact (F = k * s),
+``contactStiffness`` was the other candidate; pressed with a static 2-20 N load it indented only
+0.25-0.34 of F/k (3-4x stiffer than set, the factor varying with load) and let a 20 N load tunnel
+through at 500 N/m, so it cannot give the known force-deflection law the estimator is evaluated against. The shell law is exact (F = k * s),
 stable at 1 kHz, and its deflection is the ground-truth deformation reported in ``info``.
 
 Fixture placement: the cylinder centre is computed from the finger's kinematics so that contact happens
