@@ -6,7 +6,7 @@ from setuptools import setup
 
 HERE = Path(__file__).resolve().parent
 REQUIREMENTS = [line.strip() for line in (HERE / "requirements.txt").read_text().splitlines()
-                if line.strip() and not line.startswith("#")]
+                if line.strip() and not line.startswith(("#", "setuptools"))]
 
 setup(
     name="tendonhand-sim",
