@@ -78,25 +78,30 @@ class Encoder:
 class SeriesElasticActuator:
     """Spring stage: T = k_sea * (x - l) for a taut cable, 0 when slack (eqs. (2)-(4)).
 
-    The sliding block moves dx_sb = (x - l)/2 until it reaches its travel limit x_sb,max; beyond that
-    the cable and housing take the load through a much stiffer end stop.
+    The stretch x - l is shared by the SEA springs and the cable in series, so
+    T = k_t * (x - l) with 1/k_t = 1/k_sea + 1/k_cable; the sliding block moves dx_sb = T / (2 k_sea)
+    (the potentiometer sees the springs only) until it reaches its travel limit x_sb,max, beyond which
+    a much stiffer end stop takes the load.
     """
 
     def __init__(self, params: SeaParams) -> None:
         self.p = params
-        self._stop_stretch = 2.0 * params.sliding_block_travel
+        self._k = params.tendon_stiffness
+        self._t_stop = params.max_tension
+        self._stop_stretch = self._t_stop / self._k
+        self._k_beyond = 1.0 / (1.0 / params.end_stop_stiffness + 1.0 / params.cable_stiffness)
 
     def tension(self, stretch: float) -> float:
         """Tendon tension [N] for a stretch x - l [m]."""
         if stretch <= 0.0:
             return 0.0
         if stretch <= self._stop_stretch:
-            return self.p.k_sea * stretch
-        return self.p.k_sea * self._stop_stretch + self.p.end_stop_stiffness * (stretch - self._stop_stretch)
+            return self._k * stretch
+        return self._t_stop + self._k_beyond * (stretch - self._stop_stretch)
 
     def block_displacement(self, stretch: float) -> float:
         """Sliding-block displacement dx_sb [m] (what the potentiometer sees)."""
-        return min(max(0.5 * stretch, 0.0), self.p.sliding_block_travel)
+        return min(self.tension(stretch) / (2.0 * self.p.k_sea), self.p.sliding_block_travel)
 
 
 @dataclass(frozen=True)

@@ -40,7 +40,7 @@ def calibrate_on_load_cell(hand: HandParams, rng: np.random.Generator, points: i
     sea = SeriesElasticActuator(hand.sea)
     sensor = TensionSensor(hand.sensor, rng, noise=True)
     tensions = np.linspace(0.0, max_tension, points)
-    codes = [sensor.code(sea.block_displacement(t / hand.sea.k_sea)) for t in tensions]
+    codes = [sensor.code(sea.block_displacement(t / hand.sea.tendon_stiffness)) for t in tensions]
     return SeaCalibration.fit(codes, tensions)
 
 

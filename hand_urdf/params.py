@@ -35,8 +35,18 @@ class SeaParams:
     # x_sb,max of eq. (12): 4.6 mm of sliding-block travel = 50.0 N of tendon tension, just above the
     # 49 N stall so that the motor, not the end stop, limits the tension in normal use.
     sliding_block_travel: float = 4.6e-3
-    # Stiffness once the block bottoms out (cable + housing); 20x k_sea keeps 1 kHz stepping stable.
+    # Stiffness once the block bottoms out (housing); 20x k_sea keeps 1 kHz stepping stable.
     end_stop_stiffness: float = 20 * 5440.0
+    # Tendon compliance between the sliding block and the knot (0.9 mm PU cable over ~0.2 m, routing
+    # bushings, finger structure): in series with the springs, invisible to the potentiometer. With the
+    # pad it sets the rigid loading slopes of Table III (4.26 adaptive, 4.27 distal-only); the pad alone
+    # cannot, because the distal-only tip force is only ~0.12 N per N of tension (see FingertipPad).
+    cable_stiffness: float = 28000.0
+
+    @property
+    def tendon_stiffness(self) -> float:
+        """Series stiffness of springs and cable seen by the tendon [N/m] (dT/d(x - l))."""
+        return 1.0 / (1.0 / self.k_sea + 1.0 / self.cable_stiffness)
 
     @property
     def max_tension(self) -> float:
@@ -184,15 +194,20 @@ class FingertipPad:
     """Silicone (KE-1300T) fingertip pad: a lumped normal compliance on the distal phalanx.
 
     The paper puts the rigid loading slope's shortfall from k_sea (4.26 vs 5.44 N/mm) down to this pad.
+    Its tendon-side effect scales with (contact force / tension)^2: ~0.1 in the adaptive grasp but ~0.014
+    in the distal-only one, so a pad soft enough to explain the distal-only shortfall alone (~270 N/m)
+    would need 17 mm of compression; the remaining compliance sits in the cable (SeaParams).
     """
 
     thickness: float = 2.5e-3
     start_fraction: float = 0.3  # the pad covers the distal phalanx from 30 % of its length to the tip
-    # Normal stiffness tuned so that the rigid-object loading slope is ~4.26 N/mm (Table III).
-    stiffness: float = 1000.0  # N/m
+    # 2.5 mm of Shore-40A silicone under a line contact would be stiffer still; 5 N/mm is what the
+    # explicit 1 kHz spring keeps stable with margin (8 N/mm diverged: with the 9 g distal phalanx the
+    # pad's reduced mass is ~3 g, omega*dt ~ 1.7).
+    stiffness: float = 5000.0  # N/m
     damping: float = 1.0  # N*s/m
     travel: float = 2.2e-3  # compression before the pad bottoms on the phalanx
-    mass: float = 1.5e-3
+    mass: float = 4.0e-3
     lateral_friction: float = 1.2  # silicone on PA12/TPU
     phalanx_friction: float = 0.5  # printed phalanx surface
 

@@ -43,8 +43,8 @@
     <contact><lateral_friction value="0.5"/></contact>
     <inertial>
       <origin xyz="0.022 0 0" rpy="0 0 0"/>
-      <mass value="11.275635e-3"/>
-      <inertia ixx="544.989002e-9" ixy="0" ixz="0" iyy="2059.682572e-9" iyz="0" izz="2123.577834e-9"/>
+      <mass value="8.775635e-3"/>
+      <inertia ixx="424.155668e-9" ixy="0" ixz="0" iyy="1603.015905e-9" iyz="0" izz="1652.744501e-9"/>
     </inertial>
     <visual><origin xyz="0.022 0 0" rpy="0 0 0"/><geometry><box size="0.044 0.018 0.016"/></geometry><material name="phalanx"/></visual>
     <collision><origin xyz="0.022 0 0" rpy="0 0 0"/><geometry><box size="0.044 0.018 0.016"/></geometry></collision>
@@ -53,15 +53,15 @@
     <parent link="f_distal"/><child link="f_pad"/>
     <origin xyz="0.0286 0 -0.00925" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0" upper="0.002" effort="100" velocity="1"/>
+    <limit lower="0" upper="0.0022" effort="100" velocity="1"/>
     <dynamics damping="0" friction="0"/>
   </joint>
   <link name="f_pad">
     <contact><lateral_friction value="1.2"/></contact>
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1.5e-3"/>
-      <inertia ixx="41.28125e-9" ixy="0" ixz="0" iyy="119.36125e-9" iyz="0" izz="159.08e-9"/>
+      <mass value="4e-3"/>
+      <inertia ixx="110.083333e-9" ixy="0" ixz="0" iyy="318.296667e-9" iyz="0" izz="424.213333e-9"/>
     </inertial>
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.0308 0.018 0.0025"/></geometry><material name="pad"/></visual>
     <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.0308 0.018 0.0025"/></geometry></collision>

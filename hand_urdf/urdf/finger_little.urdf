@@ -43,8 +43,8 @@
     <contact><lateral_friction value="0.5"/></contact>
     <inertial>
       <origin xyz="0.01975 0 0" rpy="0 0 0"/>
-      <mass value="9.969036e-3"/>
-      <inertia ixx="481.836717e-9" ixy="0" ixz="0" iyy="1508.855066e-9" iyz="0" izz="1565.346267e-9"/>
+      <mass value="7.469036e-3"/>
+      <inertia ixx="361.003384e-9" ixy="0" ixz="0" iyy="1130.469649e-9" iyz="0" izz="1172.794184e-9"/>
     </inertial>
     <visual><origin xyz="0.01975 0 0" rpy="0 0 0"/><geometry><box size="0.0395 0.018 0.016"/></geometry><material name="phalanx"/></visual>
     <collision><origin xyz="0.01975 0 0" rpy="0 0 0"/><geometry><box size="0.0395 0.018 0.016"/></geometry></collision>
@@ -53,15 +53,15 @@
     <parent link="f_distal"/><child link="f_pad"/>
     <origin xyz="0.025675 0 -0.00925" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0" upper="0.002" effort="100" velocity="1"/>
+    <limit lower="0" upper="0.0022" effort="100" velocity="1"/>
     <dynamics damping="0" friction="0"/>
   </joint>
   <link name="f_pad">
     <contact><lateral_friction value="1.2"/></contact>
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1.5e-3"/>
-      <inertia ixx="41.28125e-9" ixy="0" ixz="0" iyy="96.346562e-9" iyz="0" izz="136.065312e-9"/>
+      <mass value="4e-3"/>
+      <inertia ixx="110.083333e-9" ixy="0" ixz="0" iyy="256.924167e-9" iyz="0" izz="362.840833e-9"/>
     </inertial>
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.02765 0.018 0.0025"/></geometry><material name="pad"/></visual>
     <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.02765 0.018 0.0025"/></geometry></collision>

@@ -43,8 +43,8 @@
     <contact><lateral_friction value="0.5"/></contact>
     <inertial>
       <origin xyz="0.02325 0 0" rpy="0 0 0"/>
-      <mass value="12.001523e-3"/>
-      <inertia ixx="580.073604e-9" ixy="0" ixz="0" iyy="2418.556885e-9" iyz="0" izz="2486.565514e-9"/>
+      <mass value="9.501523e-3"/>
+      <inertia ixx="459.240271e-9" ixy="0" ixz="0" iyy="1914.754801e-9" iyz="0" izz="1968.596764e-9"/>
     </inertial>
     <visual><origin xyz="0.02325 0 0" rpy="0 0 0"/><geometry><box size="0.0465 0.018 0.016"/></geometry><material name="phalanx"/></visual>
     <collision><origin xyz="0.02325 0 0" rpy="0 0 0"/><geometry><box size="0.0465 0.018 0.016"/></geometry></collision>
@@ -53,15 +53,15 @@
     <parent link="f_distal"/><child link="f_pad"/>
     <origin xyz="0.030225 0 -0.00925" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0" upper="0.002" effort="100" velocity="1"/>
+    <limit lower="0" upper="0.0022" effort="100" velocity="1"/>
     <dynamics damping="0" friction="0"/>
   </joint>
   <link name="f_pad">
     <contact><lateral_friction value="1.2"/></contact>
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1.5e-3"/>
-      <inertia ixx="41.28125e-9" ixy="0" ixz="0" iyy="133.219062e-9" iyz="0" izz="172.937812e-9"/>
+      <mass value="4e-3"/>
+      <inertia ixx="110.083333e-9" ixy="0" ixz="0" iyy="355.250833e-9" iyz="0" izz="461.1675e-9"/>
     </inertial>
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.03255 0.018 0.0025"/></geometry><material name="pad"/></visual>
     <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.03255 0.018 0.0025"/></geometry></collision>

@@ -43,8 +43,8 @@
     <contact><lateral_friction value="0.5"/></contact>
     <inertial>
       <origin xyz="0.0225 0 0" rpy="0 0 0"/>
-      <mass value="11.56599e-3"/>
-      <inertia ixx="559.022843e-9" ixy="0" ixz="0" iyy="2198.501904e-9" iyz="0" izz="2264.042513e-9"/>
+      <mass value="9.06599e-3"/>
+      <inertia ixx="438.189509e-9" ixy="0" ixz="0" iyy="1723.29357e-9" iyz="0" izz="1774.667513e-9"/>
     </inertial>
     <visual><origin xyz="0.0225 0 0" rpy="0 0 0"/><geometry><box size="0.045 0.018 0.016"/></geometry><material name="phalanx"/></visual>
     <collision><origin xyz="0.0225 0 0" rpy="0 0 0"/><geometry><box size="0.045 0.018 0.016"/></geometry></collision>
@@ -53,15 +53,15 @@
     <parent link="f_distal"/><child link="f_pad"/>
     <origin xyz="0.02925 0 -0.00925" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0" upper="0.002" effort="100" velocity="1"/>
+    <limit lower="0" upper="0.0022" effort="100" velocity="1"/>
     <dynamics damping="0" friction="0"/>
   </joint>
   <link name="f_pad">
     <contact><lateral_friction value="1.2"/></contact>
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1.5e-3"/>
-      <inertia ixx="41.28125e-9" ixy="0" ixz="0" iyy="124.8125e-9" iyz="0" izz="164.53125e-9"/>
+      <mass value="4e-3"/>
+      <inertia ixx="110.083333e-9" ixy="0" ixz="0" iyy="332.833333e-9" iyz="0" izz="438.75e-9"/>
     </inertial>
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.0315 0.018 0.0025"/></geometry><material name="pad"/></visual>
     <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.0315 0.018 0.0025"/></geometry></collision>

@@ -9,8 +9,8 @@
     <contact><lateral_friction value="0.5"/></contact>
     <inertial>
       <origin xyz="0.0515 0 0" rpy="0 0 0"/>
-      <mass value="379.132995e-3"/>
-      <inertia ixx="273102.13401e-9" ixy="0" ixz="0" iyy="363620.136548e-9" iyz="0" izz="579852.32132e-9"/>
+      <mass value="376.632995e-3"/>
+      <inertia ixx="271301.300677e-9" ixy="0" ixz="0" iyy="361222.428215e-9" iyz="0" izz="576028.779653e-9"/>
     </inertial>
     <visual><origin xyz="0.0515 0 0" rpy="0 0 0"/><geometry><box size="0.103 0.088 0.03"/></geometry><material name="palm"/></visual>
     <collision><origin xyz="0.0515 0 0" rpy="0 0 0"/><geometry><box size="0.103 0.088 0.03"/></geometry></collision>
@@ -43,8 +43,8 @@
     <contact><lateral_friction value="0.5"/></contact>
     <inertial>
       <origin xyz="0.022 0 0" rpy="0 0 0"/>
-      <mass value="11.275635e-3"/>
-      <inertia ixx="544.989002e-9" ixy="0" ixz="0" iyy="2059.682572e-9" iyz="0" izz="2123.577834e-9"/>
+      <mass value="8.775635e-3"/>
+      <inertia ixx="424.155668e-9" ixy="0" ixz="0" iyy="1603.015905e-9" iyz="0" izz="1652.744501e-9"/>
     </inertial>
     <visual><origin xyz="0.022 0 0" rpy="0 0 0"/><geometry><box size="0.044 0.018 0.016"/></geometry><material name="phalanx"/></visual>
     <collision><origin xyz="0.022 0 0" rpy="0 0 0"/><geometry><box size="0.044 0.018 0.016"/></geometry></collision>
@@ -53,15 +53,15 @@
     <parent link="index_distal"/><child link="index_pad"/>
     <origin xyz="0.0286 0 -0.00925" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0" upper="0.002" effort="100" velocity="1"/>
+    <limit lower="0" upper="0.0022" effort="100" velocity="1"/>
     <dynamics damping="0" friction="0"/>
   </joint>
   <link name="index_pad">
     <contact><lateral_friction value="1.2"/></contact>
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1.5e-3"/>
-      <inertia ixx="41.28125e-9" ixy="0" ixz="0" iyy="119.36125e-9" iyz="0" izz="159.08e-9"/>
+      <mass value="4e-3"/>
+      <inertia ixx="110.083333e-9" ixy="0" ixz="0" iyy="318.296667e-9" iyz="0" izz="424.213333e-9"/>
     </inertial>
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.0308 0.018 0.0025"/></geometry><material name="pad"/></visual>
     <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.0308 0.018 0.0025"/></geometry></collision>
@@ -94,8 +94,8 @@
     <contact><lateral_friction value="0.5"/></contact>
     <inertial>
       <origin xyz="0.02325 0 0" rpy="0 0 0"/>
-      <mass value="12.001523e-3"/>
-      <inertia ixx="580.073604e-9" ixy="0" ixz="0" iyy="2418.556885e-9" iyz="0" izz="2486.565514e-9"/>
+      <mass value="9.501523e-3"/>
+      <inertia ixx="459.240271e-9" ixy="0" ixz="0" iyy="1914.754801e-9" iyz="0" izz="1968.596764e-9"/>
     </inertial>
     <visual><origin xyz="0.02325 0 0" rpy="0 0 0"/><geometry><box size="0.0465 0.018 0.016"/></geometry><material name="phalanx"/></visual>
     <collision><origin xyz="0.02325 0 0" rpy="0 0 0"/><geometry><box size="0.0465 0.018 0.016"/></geometry></collision>
@@ -104,15 +104,15 @@
     <parent link="middle_distal"/><child link="middle_pad"/>
     <origin xyz="0.030225 0 -0.00925" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0" upper="0.002" effort="100" velocity="1"/>
+    <limit lower="0" upper="0.0022" effort="100" velocity="1"/>
     <dynamics damping="0" friction="0"/>
   </joint>
   <link name="middle_pad">
     <contact><lateral_friction value="1.2"/></contact>
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1.5e-3"/>
-      <inertia ixx="41.28125e-9" ixy="0" ixz="0" iyy="133.219062e-9" iyz="0" izz="172.937812e-9"/>
+      <mass value="4e-3"/>
+      <inertia ixx="110.083333e-9" ixy="0" ixz="0" iyy="355.250833e-9" iyz="0" izz="461.1675e-9"/>
     </inertial>
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.03255 0.018 0.0025"/></geometry><material name="pad"/></visual>
     <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.03255 0.018 0.0025"/></geometry></collision>
@@ -145,8 +145,8 @@
     <contact><lateral_friction value="0.5"/></contact>
     <inertial>
       <origin xyz="0.0225 0 0" rpy="0 0 0"/>
-      <mass value="11.56599e-3"/>
-      <inertia ixx="559.022843e-9" ixy="0" ixz="0" iyy="2198.501904e-9" iyz="0" izz="2264.042513e-9"/>
+      <mass value="9.06599e-3"/>
+      <inertia ixx="438.189509e-9" ixy="0" ixz="0" iyy="1723.29357e-9" iyz="0" izz="1774.667513e-9"/>
     </inertial>
     <visual><origin xyz="0.0225 0 0" rpy="0 0 0"/><geometry><box size="0.045 0.018 0.016"/></geometry><material name="phalanx"/></visual>
     <collision><origin xyz="0.0225 0 0" rpy="0 0 0"/><geometry><box size="0.045 0.018 0.016"/></geometry></collision>
@@ -155,15 +155,15 @@
     <parent link="ring_distal"/><child link="ring_pad"/>
     <origin xyz="0.02925 0 -0.00925" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0" upper="0.002" effort="100" velocity="1"/>
+    <limit lower="0" upper="0.0022" effort="100" velocity="1"/>
     <dynamics damping="0" friction="0"/>
   </joint>
   <link name="ring_pad">
     <contact><lateral_friction value="1.2"/></contact>
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1.5e-3"/>
-      <inertia ixx="41.28125e-9" ixy="0" ixz="0" iyy="124.8125e-9" iyz="0" izz="164.53125e-9"/>
+      <mass value="4e-3"/>
+      <inertia ixx="110.083333e-9" ixy="0" ixz="0" iyy="332.833333e-9" iyz="0" izz="438.75e-9"/>
     </inertial>
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.0315 0.018 0.0025"/></geometry><material name="pad"/></visual>
     <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.0315 0.018 0.0025"/></geometry></collision>
@@ -196,8 +196,8 @@
     <contact><lateral_friction value="0.5"/></contact>
     <inertial>
       <origin xyz="0.01975 0 0" rpy="0 0 0"/>
-      <mass value="9.969036e-3"/>
-      <inertia ixx="481.836717e-9" ixy="0" ixz="0" iyy="1508.855066e-9" iyz="0" izz="1565.346267e-9"/>
+      <mass value="7.469036e-3"/>
+      <inertia ixx="361.003384e-9" ixy="0" ixz="0" iyy="1130.469649e-9" iyz="0" izz="1172.794184e-9"/>
     </inertial>
     <visual><origin xyz="0.01975 0 0" rpy="0 0 0"/><geometry><box size="0.0395 0.018 0.016"/></geometry><material name="phalanx"/></visual>
     <collision><origin xyz="0.01975 0 0" rpy="0 0 0"/><geometry><box size="0.0395 0.018 0.016"/></geometry></collision>
@@ -206,15 +206,15 @@
     <parent link="little_distal"/><child link="little_pad"/>
     <origin xyz="0.025675 0 -0.00925" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0" upper="0.002" effort="100" velocity="1"/>
+    <limit lower="0" upper="0.0022" effort="100" velocity="1"/>
     <dynamics damping="0" friction="0"/>
   </joint>
   <link name="little_pad">
     <contact><lateral_friction value="1.2"/></contact>
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1.5e-3"/>
-      <inertia ixx="41.28125e-9" ixy="0" ixz="0" iyy="96.346562e-9" iyz="0" izz="136.065312e-9"/>
+      <mass value="4e-3"/>
+      <inertia ixx="110.083333e-9" ixy="0" ixz="0" iyy="256.924167e-9" iyz="0" izz="362.840833e-9"/>
     </inertial>
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.02765 0.018 0.0025"/></geometry><material name="pad"/></visual>
     <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.02765 0.018 0.0025"/></geometry></collision>
@@ -257,15 +257,15 @@
     <parent link="thumb_distal"/><child link="thumb_pad"/>
     <origin xyz="0.0247 0 -0.00975" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0" upper="0.002" effort="100" velocity="1"/>
+    <limit lower="0" upper="0.0022" effort="100" velocity="1"/>
     <dynamics damping="0" friction="0"/>
   </joint>
   <link name="thumb_pad">
     <contact><lateral_friction value="1.2"/></contact>
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1.5e-3"/>
-      <inertia ixx="45.90625e-9" ixy="0" ixz="0" iyy="89.22625e-9" iyz="0" izz="133.57e-9"/>
+      <mass value="4e-3"/>
+      <inertia ixx="122.416667e-9" ixy="0" ixz="0" iyy="237.936667e-9" iyz="0" izz="356.186667e-9"/>
     </inertial>
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.0266 0.019 0.0025"/></geometry><material name="pad"/></visual>
     <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.0266 0.019 0.0025"/></geometry></collision>
