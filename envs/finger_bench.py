@@ -21,17 +21,28 @@ from .psf_module import PsfModule
 ORIENTATIONS = ("sideways", "palm_down")
 
 
-def gravity_in_finger_frame(orientation: str, g: float = 9.81) -> Tuple[float, float, float]:
+def gravity_in_finger_frame(orientation, g: float = 9.81) -> Tuple[float, float, float]:
     """World gravity expressed in the finger frame (x forward, z dorsal, joint axes +y).
 
     ``palm_down``: palm faces the floor, gravity pulls toward the palm (-z) and assists flexion.
     ``sideways``: palm faces sideways, gravity lies along the joint axes and exerts no joint torque.
+    Any other hand orientation: a unit quaternion (x, y, z, w) of the finger frame in the world
+    (R_hand of eq. (5)); gravity in the finger frame is R_hand^T (0, 0, -g).
     """
-    if orientation == "palm_down":
-        return (0.0, 0.0, -g)
-    if orientation == "sideways":
-        return (0.0, -g, 0.0)
-    raise ValueError(f"orientation must be one of {ORIENTATIONS}, got {orientation!r}")
+    if isinstance(orientation, str):
+        if orientation == "palm_down":
+            return (0.0, 0.0, -g)
+        if orientation == "sideways":
+            return (0.0, -g, 0.0)
+        raise ValueError(f"orientation must be one of {ORIENTATIONS} or a quaternion (x, y, z, w), "
+                         f"got {orientation!r}")
+    q = np.asarray(orientation, dtype=float).reshape(-1)
+    if q.shape != (4,) or not np.all(np.isfinite(q)) or abs(np.linalg.norm(q) - 1.0) > 1e-6:
+        raise ValueError(f"orientation quaternion must be 4 finite numbers of unit norm, got {orientation!r}")
+    x, y, z, w = q
+    # third row of R_hand = R_hand^T applied to world z
+    row_z = np.array([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)])
+    return tuple(float(v) for v in -g * row_z)  # type: ignore[return-value]
 
 
 def calibrate_on_load_cell(hand: HandParams, rng: np.random.Generator, points: int = 200,
@@ -91,7 +102,7 @@ class FingerBenchEnv(gym.Env):
     force sums [N], ``pad_compression`` [m], ``object_deformation`` [m].
 
     **Options** (constructor): ``finger`` (index, middle, ring, little), ``orientation`` (sideways,
-    palm_down), ``preload`` (late_pip 36/32 deg, early_pip 28/12 deg), ``obj`` (None, adaptive,
+    palm_down, or any hand orientation as a quaternion), ``preload`` (late_pip 36/32 deg, early_pip 28/12 deg), ``obj`` (None, adaptive,
     distal_only), ``stiffness`` (rigid, soft12, soft6, soft3), ``sensor_noise`` (ADC noise on),
     ``randomise`` (unit variation of springs/SEA/sensor/pad/motor, object placement +-1 mm; the device
     then calibrates eq. (3) on a simulated load cell), ``routing_friction`` (Coulomb coefficient),
@@ -190,6 +201,10 @@ class FingerBenchEnv(gym.Env):
         if self.object is not None:
             self.object.sense()
         obs = self._observation()
+        m = self.module
+        if not (math.isfinite(m.tension) and all(math.isfinite(v) for v in m.q)
+                and -1e-3 <= m.q[2] <= 5.0 * self.hand.pad.travel):
+            raise RuntimeError(f"simulation diverged at tick {self.tick}: q={m.q}, tension={m.tension}")
         return obs, 0.0, False, False, self._info()
 
     def _observation(self) -> np.ndarray:
@@ -237,7 +252,7 @@ class FingerBenchEnv(gym.Env):
             return None
         # the camera's up is against gravity so the picture shows the bench as mounted
         up = int(np.argmax(np.abs(self.gravity)))
-        return self.sim.render(target=(0.05, 0.0, -0.02), distance=0.25, yaw=0.0, pitch=-5.0 if up == 2 else 0.0,
+        return self.sim.render(target=(0.035, 0.0, -0.03), distance=0.2, yaw=0.0, pitch=-5.0 if up == 2 else 0.0,
                                up_axis=up)
 
     def close(self) -> None:

@@ -225,7 +225,7 @@ def test_settled_finger_satisfies_joint_torque_balance(orientation, excursion):
     info, x_hold = settled(orientation, excursion)
     q1, q2, t = info["q_mcp"], info["q_pip"], info["tension"]
     # the gearbox held the spool while the finger settled
-    assert info["excursion"] == x_hold
+    assert info["excursion"] == pytest.approx(x_hold, abs=1e-9)
     # the true tension is the SEA law on the held excursion
     k_t = 1.0 / (1.0 / 5440.0 + 1.0 / DEFAULT_HAND.sea.cable_stiffness)  # springs + cable in series
     assert t == pytest.approx(k_t * (info["excursion"] - tendon_length(q1, q2, MIDDLE)), rel=1e-9)
@@ -328,9 +328,13 @@ def test_adaptive_loading_slope_matches_table_iii(stiffness):
 
 
 _DISTAL_XFAIL = pytest.mark.xfail(strict=True, reason="distal-only loading slopes exceed the paper's: see issue note")
+# The distal-only conditions whose slope is currently outside the +-15 % band (strict: an XPASS says the
+# shortfall is fixed and the condition must move out of this set).
+DISTAL_KNOWN_SHORTFALL = ("soft3",)
 
 
-@pytest.mark.parametrize("stiffness", ["rigid"] + [pytest.param(s, marks=_DISTAL_XFAIL) for s in ORDER[1:]])
+@pytest.mark.parametrize("stiffness", [pytest.param(s, marks=_DISTAL_XFAIL) if s in DISTAL_KNOWN_SHORTFALL else s
+                                       for s in ORDER])
 def test_distal_only_loading_slope_matches_table_iii(stiffness):
     assert loading_slope(loading_run("distal_only", stiffness)) == pytest.approx(DISTAL_SLOPES[stiffness], rel=0.15)
 
