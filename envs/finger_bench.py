@@ -10,6 +10,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from hand_urdf.frames import ORIENTATIONS, gravity_in_finger_frame
 from hand_urdf.params import DEFAULT_HAND, HandParams, preload as preload_by_name
 from hand_urdf.urdf_builder import URDF_DIR
 
@@ -17,33 +18,6 @@ from .actuator import SeaCalibration, SeriesElasticActuator, TensionSensor
 from .bullet_sim import BulletSim
 from .objects import GRASPS, CylinderObject, cylinder_centre, material
 from .psf_module import PsfModule
-
-ORIENTATIONS = ("sideways", "palm_down")
-
-
-def gravity_in_finger_frame(orientation, g: float = 9.81) -> Tuple[float, float, float]:
-    """World gravity expressed in the finger frame (x forward, z dorsal, joint axes +y).
-
-    ``palm_down``: palm faces the floor, gravity pulls toward the palm (-z) and assists flexion.
-    ``sideways``: palm faces sideways, gravity lies along the joint axes and exerts no joint torque.
-    Any other hand orientation: a unit quaternion (x, y, z, w) of the finger frame in the world
-    (R_hand of eq. (5)); gravity in the finger frame is R_hand^T (0, 0, -g).
-    """
-    if isinstance(orientation, str):
-        if orientation == "palm_down":
-            return (0.0, 0.0, -g)
-        if orientation == "sideways":
-            return (0.0, -g, 0.0)
-        raise ValueError(f"orientation must be one of {ORIENTATIONS} or a quaternion (x, y, z, w), "
-                         f"got {orientation!r}")
-    q = np.asarray(orientation, dtype=float).reshape(-1)
-    if q.shape != (4,) or not np.all(np.isfinite(q)) or abs(np.linalg.norm(q) - 1.0) > 1e-6:
-        raise ValueError(f"orientation quaternion must be 4 finite numbers of unit norm, got {orientation!r}")
-    x, y, z, w = q
-    # third row of R_hand = R_hand^T applied to world z
-    row_z = np.array([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)])
-    return tuple(float(v) for v in -g * row_z)  # type: ignore[return-value]
-
 
 def calibrate_on_load_cell(hand: HandParams, rng: np.random.Generator, points: int = 200,
                            max_tension: float = 45.0) -> SeaCalibration:

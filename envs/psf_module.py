@@ -92,11 +92,16 @@ class PsfModule:
         """Tendon minus spring, damping and friction torques [N*m] at the last sensed state."""
         t = self.tension
         out = []
+        stop = self.finger.initial_angle
         for i in (0, 1):
             tau = t * self.moment_arms[i] - self._k * (self.q[i] - self._spring_zero[i]) - self._damping[i] * self.qd[i]
             if self.routing_friction:
                 # smooth Coulomb law: full friction above ~0.05 rad/s, continuous through zero
                 tau -= self.routing_friction * t * self.moment_arms[i] * math.tanh(self.qd[i] / 0.05)
+            if tau < 0.0 and self.q[i] <= stop + 1e-6:
+                # resting on the extension stop: the stop reacts the spring preload (PyBullet's soft
+                # joint limit would otherwise let the preload push the joint ~0.7 deg past it)
+                tau = 0.0
             out.append(tau)
         return out[0], out[1]
 

@@ -302,3 +302,17 @@ def preload(name: str) -> SpringPreload:
         return PRELOADS[name]
     except KeyError:
         raise ValueError(f"preload must be one of {sorted(PRELOADS)}, got {name!r}") from None
+
+
+def phalanx_masses(finger: FingerParams, pad: FingertipPad) -> Tuple[Tuple[int, float, Vec2], ...]:
+    """Point masses of a finger for the gravity energy (eq. (5)): (phalanx, mass [kg], COM (u, v) [m]).
+
+    Phalanx 0 is the proximal one (COM in its own frame at the MCP), 1 the distal one (frame at the PIP).
+    The URDF builder places the same masses at the same points, so model and simulation agree.
+    """
+    pad_len = finger.distal_length * (1.0 - pad.start_fraction)
+    return (
+        (0, finger.proximal_mass, (finger.proximal_length / 2.0, 0.0)),
+        (1, finger.distal_mass, (finger.distal_length / 2.0, 0.0)),
+        (1, pad.mass, (finger.distal_length - pad_len / 2.0, finger.thickness / 2.0 + pad.thickness / 2.0)),
+    )

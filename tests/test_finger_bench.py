@@ -14,10 +14,13 @@ import xml.etree.ElementTree as ET
 import gymnasium
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.optimize import brentq
+from scipy.spatial.transform import Rotation
 
 import envs
-from envs.finger_bench import FingerBenchEnv
+from envs.finger_bench import FingerBenchEnv, gravity_in_finger_frame
 from hand_urdf import DEFAULT_HAND, DEG, FINGERS, LATE_PIP, URDF_DIR, mcp_moment_arm, pip_moment_arm, tendon_length
 
 MIDDLE = FINGERS["middle"]
@@ -265,11 +268,23 @@ def test_free_flexion_closes_in_about_1_3_s():
     assert closed["tick"] * DT == pytest.approx(1.3, rel=0.15)
 
 
-def test_free_flexion_tension_stays_low_until_the_joints_reach_their_stops():
+def test_free_flexion_tension_balances_spring_and_damping_torque_at_mcp():
+    """While the MCP sweeps freely (PIP on its stop), T*dl/dq1 = k (q1 - q1_spring_zero) + c qdot1 (+ small
+    inertia): within 5 % for MCP 25..47 deg."""
+    rows, _ = duty1_run()
+    k = DEFAULT_HAND.springs.joint_stiffness
+    z1 = MIDDLE.initial_angle - LATE_PIP.mcp
+    q = np.array([r["q_mcp"] for r in rows])
+    t = np.array([r["tension"] for r in rows])
+    qd = np.gradient(q, DT)
+    sel = (q > 25 * DEG) & (q < 47 * DEG)
+    assert sel.sum() > 100
+    ratio = t[sel] * mcp_moment_arm(q[sel], MIDDLE) / (k * (q[sel] - z1) + MIDDLE.mcp_damping * qd[sel])
+    assert np.all(np.abs(ratio - 1.0) < 0.05), (ratio.min(), ratio.max())
+
+
+def test_noise_free_observation_is_the_quantised_true_state():
     rows, obs = duty1_run()
-    closed = first(rows, lambda r: r["q_mcp"] >= 89.5 * DEG and r["q_pip"] >= 99.5 * DEG)
-    # moving freely, the springs (not a contact) load the tendon: well below stall
-    assert max(r["tension"] for r in rows[: closed["tick"]]) < 25.0
     # the observation is the device's reading of the true state (noise off): within one code / one count
     cal_slope = 2 * 5440.0 * 10e-3 * (4.096 / 2048) / 3.3
     for r, o in zip(rows[::50], obs[::50]):
@@ -362,3 +377,41 @@ def test_soft3_loading_to_40_n_stays_finite_and_within_limits(grasp):
             assert math.isfinite(r[key]), key
         assert 15 * DEG - 0.5 * DEG <= r["q_mcp"] <= 90 * DEG + 0.5 * DEG
         assert 15 * DEG - 0.5 * DEG <= r["q_pip"] <= 100 * DEG + 0.5 * DEG
+
+
+# ----------------------------------------------------------------------------- hand orientation
+
+
+def test_named_orientations_are_the_matching_quaternions():
+    s = math.sqrt(0.5)
+    assert gravity_in_finger_frame((0.0, 0.0, 0.0, 1.0)) == pytest.approx(gravity_in_finger_frame("palm_down"))
+    assert gravity_in_finger_frame("palm_down") == pytest.approx((0.0, 0.0, -9.81))
+    # finger frame turned +90 deg about its x axis: the joint axes (+y) point up
+    assert gravity_in_finger_frame((s, 0.0, 0.0, s)) == pytest.approx(gravity_in_finger_frame("sideways"), abs=1e-12)
+    assert gravity_in_finger_frame("sideways") == pytest.approx((0.0, -9.81, 0.0))
+
+
+@settings(max_examples=50, deadline=None)
+@given(v=st.tuples(*[st.floats(-1.0, 1.0)] * 4).filter(lambda v: sum(x * x for x in v) > 0.01))
+def test_quaternion_orientation_gives_world_gravity_in_finger_frame(v):
+    q = np.array(v) / np.linalg.norm(v)
+    expected = Rotation.from_quat(q).inv().apply([0.0, 0.0, -9.81])
+    np.testing.assert_allclose(gravity_in_finger_frame(tuple(q)), expected, atol=1e-9)
+    assert np.linalg.norm(gravity_in_finger_frame(tuple(q))) == pytest.approx(9.81)
+
+
+@pytest.mark.parametrize("bad", ["upside_down", (0.0, 0.0, 0.0, 2.0), (0.0, 0.0, 1.0), (math.nan, 0, 0, 1)])
+def test_invalid_orientation_is_rejected(bad):
+    with pytest.raises(ValueError):
+        gravity_in_finger_frame(bad)
+
+
+def test_identity_quaternion_bench_runs_exactly_like_palm_down():
+    out = []
+    for orientation in ("palm_down", (0.0, 0.0, 0.0, 1.0)):
+        env = FingerBenchEnv(orientation=orientation, sensor_noise=False)
+        env.reset(seed=0)
+        out.append([env.step(FULL)[4]["q_mcp"] for _ in range(300)])
+        env.close()
+    assert out[0] == out[1]
+    assert out[0][-1] > 20 * DEG
