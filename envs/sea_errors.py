@@ -8,7 +8,8 @@ number, and evaluated vectorised without PyBullet so that the full cycle count r
 * **transmission friction**: Coulomb friction of the sliding block on its guide pins, ``F_f`` on the
   block (= F_f/2 of tendon tension), opposing the block's motion; grows linearly with wear.
 * **spring nonlinearity**: the compression springs stiffen progressively,
-  ``F = k dx (1 + e (dx / x_sb,max))``; the springs also relax (lose stiffness) with cycles.
+  ``F = k dx (1 + e (dx / x_sb,max))``; with cycles they relax (lose stiffness uniformly) and the
+  coils take a set at high compression, which lowers ``e`` (so wear errors grow at high tension).
 * **potentiometer misalignment**: the plunger tilts in its guide clearance as the block moves, so the
   wiper position deviates from the block position by ``a * sin(pi * dx / x_sb,max)`` (an
   assembly-dependent bow), and the bow grows as the guide wears.
@@ -28,18 +29,19 @@ from hand_urdf.params import SeaParams, TensionSensorParams
 class SeaErrorModel:
     """Magnitudes of the SEA's error sources (documented choices, not fitted to the paper's curve)."""
 
-    block_friction: float = 0.5  # N on the sliding block (0.25 N of tension): oilless bushings on steel pins
+    block_friction: float = 0.8  # N on the sliding block (0.4 N of tension): oilless bushings on steel pins
     friction_growth: float = 1.0  # friction doubles over `wear_cycles` (bushing wear)
-    spring_nonlinearity: float = 0.02  # +2 % stiffness at full travel (progressive compression springs)
-    spring_relaxation: float = 0.012  # -1.2 % stiffness after `wear_cycles` (set / relaxation of the springs)
-    pot_bow: float = 8.0e-6  # m: 8 um wiper-position bow at mid travel from plunger tilt
-    bow_growth: float = 1.5  # the bow grows by 150 % over `wear_cycles` (guide clearance wear)
+    spring_nonlinearity: float = 0.03  # +3 % stiffness at full travel (progressive compression springs)
+    spring_relaxation: float = 0.01  # -1 % stiffness after `wear_cycles` (relaxation of the springs)
+    nonlinearity_drift: float = 0.05  # e falls by 0.05 over `wear_cycles` (set at high compression)
+    pot_bow: float = 20.0e-6  # m: 20 um wiper-position bow at mid travel from plunger tilt
+    bow_growth: float = 1.0  # the bow doubles over `wear_cycles` (guide clearance wear)
     wear_cycles: float = 50000.0
 
     def scaled(self, **which: bool) -> "SeaErrorModel":
         """A copy with only the named sources kept (others zeroed): for the ablation table."""
         keep = {"friction": ("block_friction", "friction_growth"),
-                "nonlinearity": ("spring_nonlinearity", "spring_relaxation"),
+                "nonlinearity": ("spring_nonlinearity", "spring_relaxation", "nonlinearity_drift"),
                 "misalignment": ("pot_bow", "bow_growth")}
         values = {}
         for source, fields in keep.items():
@@ -62,12 +64,10 @@ def wiper_position(tension: np.ndarray, loading: np.ndarray, cycle: np.ndarray, 
     spring_force = np.clip(2.0 * np.asarray(tension) - np.asarray(loading) * friction_block, 0.0, None)
     k4 = 4.0 * sea.k_sea * (1.0 - errors.spring_relaxation * wear)
     xm = sea.sliding_block_travel
-    e = errors.spring_nonlinearity
-    # solve F = k4 dx (1 + e dx / xm) for dx (the positive root)
-    if e > 0.0:
-        dx = (-1.0 + np.sqrt(1.0 + 4.0 * e * spring_force / (k4 * xm))) * xm / (2.0 * e)
-    else:
-        dx = spring_force / k4
+    e = errors.spring_nonlinearity - errors.nonlinearity_drift * wear
+    # solve F = k4 dx (1 + e dx / xm) for dx (the positive root; e -> 0 is the linear spring)
+    e_safe = np.where(np.abs(e) < 1e-9, 1e-9, e)
+    dx = (-1.0 + np.sqrt(1.0 + 4.0 * e_safe * spring_force / (k4 * xm))) * xm / (2.0 * e_safe)
     bow = errors.pot_bow * (1.0 + errors.bow_growth * wear) * np.sin(np.pi * np.clip(dx / xm, 0.0, 1.0))
     return sensor.block_zero_position + dx + bow
 

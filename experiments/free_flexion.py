@@ -2,8 +2,15 @@
 
 Drives one PSF module (middle finger, no object) at duty 1 in the four conditions orientation
 (sideways, palm_down) x preload (late_pip 36/32 deg, early_pip 28/12 deg) and records joint angles and
-tension against excursion. Writes ``summary.json`` (closing time, tension at closure and peak, the
-late-PIP sequence figure, downsampled curves), ``report.md`` and ``free_flexion.png`` (like Fig. 9(b)).
+tension against excursion, beside the quasi-static energy model of ``policies.finger_model`` (eqs.
+(4)-(12)). Writes ``summary.json`` (closing time, tension at closure and peak, the late-PIP sequence
+figure, model-vs-simulation RMS differences, the l_pip^-1 fit error, downsampled curves), ``report.md``
+and ``free_flexion.png`` (like Fig. 9(b), model dotted).
+
+Model and simulation differ where the simulation is not quasi-static: joint damping adds c*qdot/(dl/dq)
+to the tension while the finger moves, and at break-away (when the tension first overcomes the MCP
+preload) the finger's inertia on the SEA spring rings. ``dynamic_tension_N`` in the summary is the
+damping part, computed from the simulated joint velocities.
 
     python -m experiments.free_flexion [--quick] [--out DIR]
 """
@@ -22,6 +29,10 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from envs.finger_bench import FingerBenchEnv  # noqa: E402
+from hand_urdf.params import DEFAULT_HAND  # noqa: E402
+from hand_urdf.tendon import mcp_moment_arm  # noqa: E402
+from policies.finger_model import reference_profile, timed_solve  # noqa: E402
+from policies.pip_inverse import PipInverse  # noqa: E402
 
 from ._common import PAPER, out_dir, parse_args, within, write_summary  # noqa: E402
 
@@ -48,6 +59,29 @@ def run_condition(orientation: str, preload: str, duration_s: float, seed: int =
         rec["excursion_meas"][k] = obs[1]
     env.close()
     return rec
+
+
+def model_comparison(rec: Dict[str, np.ndarray], orientation: str, preload: str) -> Dict[str, Any]:
+    """RMS and max differences between simulation and the quasi-static model, at equal excursion."""
+    prof = reference_profile(preload=preload, orientation=orientation)
+    q1, q2, t = prof.at(rec["excursion"])
+    inside = rec["excursion"] <= prof.x[-1]
+    e1 = np.degrees(rec["q_mcp"] - q1)[inside]
+    e2 = np.degrees(rec["q_pip"] - q2)[inside]
+    et = (rec["tension"] - t)[inside]
+    f = DEFAULT_HAND.finger("middle")
+    # damping torque expressed as tendon tension: what the quasi-static model leaves out while moving
+    qd1 = np.gradient(rec["q_mcp"], rec["t"])
+    damping_t = f.mcp_damping * qd1 / mcp_moment_arm(rec["q_mcp"], f)
+    moving = inside & (qd1 > 0.05)
+    rms = lambda e: float(np.sqrt(np.mean(e ** 2)))  # noqa: E731
+    return {"rms_q_mcp_deg": rms(e1), "rms_q_pip_deg": rms(e2), "rms_tension_N": rms(et),
+            "max_abs_q_mcp_deg": float(np.abs(e1).max()), "max_abs_q_pip_deg": float(np.abs(e2).max()),
+            "max_abs_tension_N": float(np.abs(et).max()),
+            "mean_tension_offset_while_moving_N": float(np.mean((rec["tension"] - t)[moving])) if moving.any() else 0.0,
+            "dynamic_tension_N": float(np.mean(damping_t[moving])) if moving.any() else 0.0,
+            "model_curves": {"excursion_mm": prof.x[::4] * 1e3, "q_mcp_deg": np.degrees(prof.q1[::4]),
+                             "q_pip_deg": np.degrees(prof.q2[::4]), "tension_N": prof.tension[::4]}}
 
 
 def analyse(rec: Dict[str, np.ndarray], mcp_rom_deg: float = 90.0, pip_rom_deg: float = 100.0) -> Dict[str, Any]:
@@ -80,6 +114,12 @@ def plot(results: Dict[str, Dict[str, np.ndarray]], path: Path) -> None:
         for orientation, style in (("sideways", "-"), ("palm_down", "--")):
             rec = results[f"{orientation}/{preload}"]
             x = rec["excursion"] * 1e3
+            prof = reference_profile(preload=preload, orientation=orientation)
+            xm = prof.x * 1e3
+            if orientation == "sideways":
+                ax_q.plot(xm, np.degrees(prof.q1), ":", color="k", lw=1.2, label="model (sideways)")
+                ax_q.plot(xm, np.degrees(prof.q2), ":", color="k", lw=1.2)
+                ax_t.plot(xm, prof.tension, ":", color="k", lw=1.2, label="model (sideways)")
             ax_q.plot(x, np.degrees(rec["q_mcp"]), style, color="tab:blue", label=f"MCP, {orientation}")
             ax_q.plot(x, np.degrees(rec["q_pip"]), style, color="tab:orange", label=f"PIP, {orientation}")
             ax_t.plot(x, rec["tension_meas"], style, color="0.6", lw=0.8, label=f"measured T, {orientation}")
@@ -108,6 +148,19 @@ def write_report(directory: Path, summary: Dict[str, Any]) -> None:
     for key, c in summary["conditions"].items():
         lines.append(f"| {key} | {c['closing_time_s']:.3f} | {c['tension_at_closing_N']:.1f} | "
                      f"{c['excursion_at_closing_mm']:.1f} | {c['mcp_deg_when_pip_leaves_initial_plus_3deg']:.1f} |")
+    lines += ["", "Simulation against the quasi-static energy model (same excursion):", "",
+              "| condition | RMS MCP [deg] | RMS PIP [deg] | RMS T [N] | max T [N] | T offset while moving [N] "
+              "| damping part [N] |", "|---|---|---|---|---|---|---|"]
+    for key, m in summary["model_vs_simulation"].items():
+        lines.append(f"| {key} | {m['rms_q_mcp_deg']:.2f} | {m['rms_q_pip_deg']:.2f} | {m['rms_tension_N']:.3f} | "
+                     f"{m['max_abs_tension_N']:.2f} | {m['mean_tension_offset_while_moving_N']:.3f} | "
+                     f"{m['dynamic_tension_N']:.3f} |")
+    lines += ["", "Targets (late-PIP): joint angles RMS <= 2 deg, tension RMS <= 0.5 N. The remaining difference is "
+              "dynamic: the joint damping the model leaves out raises the tension while the finger moves, and the "
+              "break-away from the MCP stop rings the SEA spring (the max tension difference sits there).",
+              f"One uncached model profile (641 SLSQP steps) solves in {summary['model_solve_time_s']:.2f} s "
+              "(target <= 2 s); cached, it loads in milliseconds.",
+              f"l_pip^-1 as a 5th-order polynomial: max error {summary['pip_inverse']['max_error_deg']:.3f} deg over the RoM."]
     late = summary["conditions"]["sideways/late_pip"]
     lines += ["", f"Late-PIP sideways closing time {late['closing_time_s']:.3f} s against the paper's "
               f"{paper_close} s ({summary['checks']['closing_time_within_15pct']and 'within' or 'outside'} 15 %).",
@@ -127,6 +180,9 @@ def main() -> Dict[str, Any]:
     for orientation, preload in tqdm(CONDITIONS, desc="free flexion"):
         results[f"{orientation}/{preload}"] = run_condition(orientation, preload, duration)
     conditions = {k: analyse(v) for k, v in results.items()}
+    comparison = {k: model_comparison(v, *k.split("/")) for k, v in results.items()}
+    inverse = PipInverse.fit(DEFAULT_HAND.finger("middle"))
+    _, solve_s = timed_solve(preload="late_pip", orientation="sideways")
     late = conditions["sideways/late_pip"]
     early = conditions["sideways/early_pip"]
     summary = {
@@ -136,7 +192,15 @@ def main() -> Dict[str, Any]:
         "paper": {"finger_closing_time_s": PAPER["table_I_specs"]["finger_closing_time_s"],
                   "distal_only_contact_mcp_deg": 57.6, "distal_only_contact_pip_deg": 16.2},
         "conditions": conditions,
+        "model_vs_simulation": comparison,
+        "model_solve_time_s": solve_s,  # one uncached profile, 0..32 mm in 0.05 mm steps (target <= 2 s)
+        "pip_inverse": {"order": len(inverse.coefficients) - 1, "coefficients_rad_per_mm_power": inverse.coefficients,
+                        "max_error_deg": float(np.degrees(inverse.max_error))},
         "checks": {
+            "late_pip_angles_rms_within_2deg": all(comparison[f"{o}/late_pip"][k] <= 2.0 for o in ("sideways", "palm_down")
+                                                    for k in ("rms_q_mcp_deg", "rms_q_pip_deg")),
+            "late_pip_tension_rms_within_0_5N": all(comparison[f"{o}/late_pip"]["rms_tension_N"] <= 0.5
+                                                     for o in ("sideways", "palm_down")),
             "closing_time_within_15pct": late["closing_time_s"] is not None
             and within(late["closing_time_s"], PAPER["table_I_specs"]["finger_closing_time_s"], 0.15),
             "late_pip_holds_pip_until_mcp_past_55deg": (late["mcp_deg_when_pip_leaves_initial_plus_3deg"] or 0) > 55.0,
