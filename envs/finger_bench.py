@@ -70,7 +70,8 @@ class FingerBenchEnv(gym.Env):
     **Reward** 0 (a measurement bench, not a task); **termination** never; **truncation** by the
     registered ``max_episode_steps`` (5000 ticks = 5 s). One step is one 1 ms control tick.
 
-    **info**: ``tick``, ``q_mcp``/``q_pip`` true absolute joint angles [rad], ``tension`` true [N],
+    **info**: ``tick``, ``q_mcp``/``q_pip`` true absolute joint angles [rad], ``tension`` true cable
+    tension [N], ``tension_spring`` its elastic part (what moves the block, i.e. what the SEA measures),
     ``excursion`` true [m], ``tendon_length`` l(q) [m], ``adc_code``, ``encoder_count``,
     ``contact_proximal``/``contact_distal`` (bool), ``force_proximal``/``force_distal`` normal contact
     force sums [N], ``pad_compression`` [m], ``object_deformation`` [m].
@@ -209,6 +210,7 @@ class FingerBenchEnv(gym.Env):
             "q_mcp": m.q[0],
             "q_pip": m.q[1],
             "tension": m.tension,
+            "tension_spring": m.elastic_tension,
             "excursion": m.motor.excursion,
             "tendon_length": m.tendon_length,
             "adc_code": self._code,

@@ -4,7 +4,9 @@ Per 1 kHz tick (``sense`` then ``actuate``):
 
 1. one ``getJointStates`` call reads MCP, PIP and pad joints;
 2. the tendon layer computes l(q) and the moment arms (eqs. (5)-(9)), the SEA tension
-   T = k_sea * (x - l) (tension only), and the sensor readings (encoder count, ADC code);
+   T = k_t * (x - l) + c_b * d(x - l)/dt (tension only; k_t the springs in series with the cable, c_b the
+   sliding block's viscous friction), and the sensor readings (encoder count, ADC code) from the
+   elastic part k_t * (x - l) that moves the block;
 3. the controller picks a duty; joint torques ``tau_j = T * dl/dq_j - k_j (q_pre,j + q_j - q_init)
    - c_j qdot_j`` (minus optional routing friction) and the pad's spring force are written in one
    ``setJointMotorControlArray`` call; the motor integrates the excursion; PyBullet steps.
@@ -21,11 +23,14 @@ from typing import Tuple
 import numpy as np
 import pybullet as pb
 
-from hand_urdf.params import FingerParams, HandParams, SpringPreload
+from hand_urdf.params import FingerParams, HandParams, SpringPreload, phalanx_masses
 from hand_urdf.tendon import tendon_length_and_moment_arms
 
 from .actuator import Encoder, GearMotor, SeaCalibration, SeriesElasticActuator, TensionSensor
 from .bullet_sim import BulletSim
+
+
+_STOP_BAND = 0.5 * math.pi / 180.0  # rad
 
 
 class PsfModule:
@@ -61,7 +66,19 @@ class PsfModule:
         self._k = hand.springs.joint_stiffness
         self._spring_zero = (finger.initial_angle - preload.mcp, finger.initial_angle - preload.pip)
         self._damping = (finger.mcp_damping, finger.pip_damping)
-        self.tension = 0.0
+        # a quarter of the explicit-stability bound I/dt, with I the point-mass inertia about each joint
+        inertia = [0.0, 0.0]
+        for link, mass, (cu, cv) in phalanx_masses(finger, hand.pad):
+            if link == 1:
+                inertia[1] += mass * (cu * cu + cv * cv)
+                pu = finger.proximal_length + cu
+                inertia[0] += mass * (pu * pu + cv * cv)
+            else:
+                inertia[0] += mass * (cu * cu + cv * cv)
+        self._stop_damping = tuple(0.25 * inert / sim.dt for inert in inertia)
+        self._block_damping = hand.sea.block_damping
+        self.tension = 0.0  # cable tension [N] (elastic + block friction): what the joints and motor feel
+        self.elastic_tension = 0.0  # spring part [N]: what moves the block and so the potentiometer
         self.q = [finger.initial_angle, finger.initial_angle, 0.0]
         self.qd = [0.0, 0.0, 0.0]
         self.tendon_length = 0.0
@@ -85,7 +102,13 @@ class PsfModule:
         self.tendon_length = length
         self.moment_arms = (m1, m2)
         stretch = self.motor.excursion - length
-        self.tension = self.sea.tension(stretch)
+        elastic = self.sea.tension(stretch)
+        if elastic > 0.0:
+            rate = self.motor.speed - (m1 * self.qd[0] + m2 * self.qd[1])
+            self.tension = max(0.0, elastic + self._block_damping * rate)
+        else:
+            self.tension = 0.0
+        self.elastic_tension = elastic
         return self.sensor.code(self.sea.block_displacement(stretch)), self.encoder.counts(self.motor.excursion)
 
     def joint_torques(self) -> Tuple[float, float]:
@@ -98,10 +121,16 @@ class PsfModule:
             if self.routing_friction:
                 # smooth Coulomb law: full friction above ~0.05 rad/s, continuous through zero
                 tau -= self.routing_friction * t * self.moment_arms[i] * math.tanh(self.qd[i] / 0.05)
-            if tau < 0.0 and self.q[i] <= stop + 1e-6:
-                # resting on the extension stop: the stop reacts the spring preload (PyBullet's soft
-                # joint limit would otherwise let the preload push the joint ~0.7 deg past it)
-                tau = 0.0
+            if tau < 0.0 and self.q[i] < stop + _STOP_BAND:
+                # on the extension stop the stop reacts the spring preload: fade the torque pushing into
+                # it out over the last 0.5 deg (PyBullet's soft joint limit alone lets the preload sink the
+                # joint ~0.7 deg past the stop; cutting the torque off at the stop makes it chatter)
+                above = self.q[i] - stop
+                tau *= max(0.0, above) / _STOP_BAND
+                if above > 0.0:
+                    # ... and damp the joint inside that band, or it keeps bouncing on PyBullet's limit
+                    # (below the stop the limit constraint alone acts: damping there fights it and chatters)
+                    tau -= self._stop_damping[i] * self.qd[i]
             out.append(tau)
         return out[0], out[1]
 

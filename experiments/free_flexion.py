@@ -46,7 +46,8 @@ def run_condition(orientation: str, preload: str, duration_s: float, seed: int =
     env = FingerBenchEnv(orientation=orientation, preload=preload, sensor_noise=True)
     obs, info = env.reset(seed=seed)
     n = int(round(duration_s * 1000))
-    rec = {k: np.empty(n) for k in ("t", "q_mcp", "q_pip", "tension", "tension_meas", "excursion", "excursion_meas")}
+    rec = {k: np.empty(n) for k in ("t", "q_mcp", "q_pip", "tension", "tension_spring", "tension_meas", "excursion",
+                                    "excursion_meas")}
     action = np.ones(1, dtype=np.float32)
     for k in range(n):
         obs, _, _, _, info = env.step(action)
@@ -54,6 +55,7 @@ def run_condition(orientation: str, preload: str, duration_s: float, seed: int =
         rec["q_mcp"][k] = info["q_mcp"]
         rec["q_pip"][k] = info["q_pip"]
         rec["tension"][k] = info["tension"]
+        rec["tension_spring"][k] = info["tension_spring"]
         rec["excursion"][k] = info["excursion"]
         rec["tension_meas"][k] = obs[0]
         rec["excursion_meas"][k] = obs[1]
@@ -68,7 +70,8 @@ def model_comparison(rec: Dict[str, np.ndarray], orientation: str, preload: str)
     inside = rec["excursion"] <= prof.x[-1]
     e1 = np.degrees(rec["q_mcp"] - q1)[inside]
     e2 = np.degrees(rec["q_pip"] - q2)[inside]
-    et = (rec["tension"] - t)[inside]
+    # the model's T is the SEA spring's: compare with the spring part, which is what the device measures
+    et = (rec["tension_spring"] - t)[inside]
     f = DEFAULT_HAND.finger("middle")
     # damping torque expressed as tendon tension: what the quasi-static model leaves out while moving
     qd1 = np.gradient(rec["q_mcp"], rec["t"])
@@ -78,7 +81,7 @@ def model_comparison(rec: Dict[str, np.ndarray], orientation: str, preload: str)
     return {"rms_q_mcp_deg": rms(e1), "rms_q_pip_deg": rms(e2), "rms_tension_N": rms(et),
             "max_abs_q_mcp_deg": float(np.abs(e1).max()), "max_abs_q_pip_deg": float(np.abs(e2).max()),
             "max_abs_tension_N": float(np.abs(et).max()),
-            "mean_tension_offset_while_moving_N": float(np.mean((rec["tension"] - t)[moving])) if moving.any() else 0.0,
+            "mean_tension_offset_while_moving_N": float(np.mean((rec["tension_spring"] - t)[moving])) if moving.any() else 0.0,
             "dynamic_tension_N": float(np.mean(damping_t[moving])) if moving.any() else 0.0,
             "model_curves": {"excursion_mm": prof.x[::4] * 1e3, "q_mcp_deg": np.degrees(prof.q1[::4]),
                              "q_pip_deg": np.degrees(prof.q2[::4]), "tension_N": prof.tension[::4]}}
@@ -123,7 +126,7 @@ def plot(results: Dict[str, Dict[str, np.ndarray]], path: Path) -> None:
             ax_q.plot(x, np.degrees(rec["q_mcp"]), style, color="tab:blue", label=f"MCP, {orientation}")
             ax_q.plot(x, np.degrees(rec["q_pip"]), style, color="tab:orange", label=f"PIP, {orientation}")
             ax_t.plot(x, rec["tension_meas"], style, color="0.6", lw=0.8, label=f"measured T, {orientation}")
-            ax_t.plot(x, rec["tension"], style, color="tab:red", label=f"true T, {orientation}")
+            ax_t.plot(x, rec["tension_spring"], style, color="tab:red", label=f"true SEA spring T, {orientation}")
         ax_q.set_title(f"{preload.replace('_', '-')} preload")
         ax_q.set_ylabel("joint angle [deg]")
         ax_t.set_ylabel("tension [N]")

@@ -42,6 +42,11 @@ class SeaParams:
     # pad it sets the rigid loading slopes of Table III (4.26 adaptive, 4.27 distal-only); the pad alone
     # cannot, because the distal-only tip force is only ~0.12 N per N of tension (see FingertipPad).
     cable_stiffness: float = 28000.0
+    # Viscous friction of the sliding block in its bushings, lumped across the SEA stretch: the cable
+    # carries k_t*s + c*ds/dt while the potentiometer sees the elastic part only. ~0.6 of critical for the
+    # tendon-finger mode (1.2 kg tendon-side inertia of the finger), so that break-away from the
+    # extension stop does not ring; it adds nothing in steady motion, where ds/dt ~ 0.
+    block_damping: float = 100.0  # N*s/m
 
     @property
     def tendon_stiffness(self) -> float:
@@ -150,7 +155,10 @@ class FingerRouting:
     # crosses between them (internal tangent) below theta_c and runs on one side of both above it.
     mcp_base_bushing: Vec2 = (-10.8e-3, 10.8e-3)
     mcp_phalanx_bushing: Vec2 = (10.8e-3, 5.4e-3)
-    mcp_switch_angle: float = 50.0 * DEG  # theta_c, as an absolute MCP angle
+    # theta_c, as an absolute MCP angle: where the crossed and the one-sided paths have the same moment
+    # arm (59.55 deg for these bushings), so the tendon hands over without a torque step (a step rings
+    # the finger on its SEA and reads as a false contact).
+    mcp_switch_angle: float = 59.55 * DEG
     # PIP: bushing on the proximal phalanx, cable knot on the distal phalanx (eq. (5)).
     pip_bushing: Vec2 = (-10.8e-3, 3.6e-3)
     pip_knot: Vec2 = (10.8e-3, 3.6e-3)
@@ -179,9 +187,10 @@ class FingerParams:
     initial_angle: float = 15.0 * DEG  # Table I; held by the extension stop
     mcp_rom: float = 90.0 * DEG  # Table I, absolute upper limit
     pip_rom: float = 100.0 * DEG  # Table I
-    # Oilless-bushing joint damping: ~0.3 of critical for the SEA-stiffened joint, keeps 1 kHz stable.
-    mcp_damping: float = 4.0e-3  # N*m*s/rad
-    pip_damping: float = 8.0e-4
+    # Oilless-bushing joint damping (small: the SEA's block damping takes the tendon-finger mode; joint
+    # damping adds c*qdot/(dl/dq) of tension whenever the finger moves, which the quasi-static model omits).
+    mcp_damping: float = 1.0e-3  # N*m*s/rad
+    pip_damping: float = 2.0e-4
     routing: FingerRouting = field(default_factory=FingerRouting)
 
     @property

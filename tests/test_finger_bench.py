@@ -229,9 +229,12 @@ def test_settled_finger_satisfies_joint_torque_balance(orientation, excursion):
     q1, q2, t = info["q_mcp"], info["q_pip"], info["tension"]
     # the gearbox held the spool while the finger settled
     assert info["excursion"] == pytest.approx(x_hold, abs=1e-9)
-    # the true tension is the SEA law on the held excursion
+    # the SEA spring's tension is the SEA law on the held excursion; at rest the block's viscous
+    # friction carries nothing, so the cable tension equals it
     k_t = 1.0 / (1.0 / 5440.0 + 1.0 / DEFAULT_HAND.sea.cable_stiffness)  # springs + cable in series
-    assert t == pytest.approx(k_t * (info["excursion"] - tendon_length(q1, q2, MIDDLE)), rel=1e-9)
+    assert info["tension_spring"] == pytest.approx(k_t * (info["excursion"] - tendon_length(q1, q2, MIDDLE)),
+                                                   rel=1e-9)
+    assert t == pytest.approx(info["tension_spring"], abs=1e-3)
     assert t > 0.0
     k = DEFAULT_HAND.springs.joint_stiffness
     pre = LATE_PIP  # the env's default preload
@@ -268,19 +271,44 @@ def test_free_flexion_closes_in_about_1_3_s():
     assert closed["tick"] * DT == pytest.approx(1.3, rel=0.15)
 
 
-def test_free_flexion_tension_balances_spring_and_damping_torque_at_mcp():
-    """While the MCP sweeps freely (PIP on its stop), T*dl/dq1 = k (q1 - q1_spring_zero) + c qdot1 (+ small
-    inertia): within 5 % for MCP 25..47 deg."""
+def _mcp_inertia_with_pip_at(q2):
+    """Moment of inertia [kg m^2] of the whole finger about the MCP axis for a fixed PIP angle (URDF)."""
+    root = ET.fromstring((URDF_DIR / "finger_middle.urdf").read_text(encoding="utf-8"))
+    links, joints = _urdf_inertials()
+    sizes = {l.get("name"): [float(v) for v in l.find("collision/geometry/box").get("size").split()]
+             for l in root.findall("link")}
+    pip = joints["f_pip"]
+    total = 0.0
+    for name, (mass, com) in links.items():
+        if name == "fixture":
+            continue
+        if name == "f_proximal":
+            p = com
+        elif name == "f_distal":
+            p = pip + _ry(q2) @ com
+        else:
+            p = pip + _ry(q2) @ (joints["f_pad"] + com)
+        sx, _, sz = sizes[name]
+        total += mass * (sx * sx + sz * sz) / 12.0 + mass * (p[0] ** 2 + p[2] ** 2)
+    return total
+
+
+def test_free_flexion_tension_balances_spring_damping_and_inertia_at_mcp():
+    """While the MCP sweeps freely (PIP on its stop, sideways: no gravity), the joint's equation of motion
+    T*dl/dq1 = k (q1 - q1_spring_zero) + c qdot1 + I qddot1 holds within 3 % of the spring torque."""
     rows, _ = duty1_run()
     k = DEFAULT_HAND.springs.joint_stiffness
     z1 = MIDDLE.initial_angle - LATE_PIP.mcp
     q = np.array([r["q_mcp"] for r in rows])
     t = np.array([r["tension"] for r in rows])
     qd = np.gradient(q, DT)
-    sel = (q > 25 * DEG) & (q < 47 * DEG)
+    qdd = np.gradient(qd, DT)
+    inertia = _mcp_inertia_with_pip_at(MIDDLE.initial_angle)
+    sel = (q > 20 * DEG) & (q < 47 * DEG)
     assert sel.sum() > 100
-    ratio = t[sel] * mcp_moment_arm(q[sel], MIDDLE) / (k * (q[sel] - z1) + MIDDLE.mcp_damping * qd[sel])
-    assert np.all(np.abs(ratio - 1.0) < 0.05), (ratio.min(), ratio.max())
+    spring = k * (q[sel] - z1)
+    residual = t[sel] * mcp_moment_arm(q[sel], MIDDLE) - spring - MIDDLE.mcp_damping * qd[sel] - inertia * qdd[sel]
+    assert np.all(np.abs(residual) < 0.03 * spring), np.abs(residual / spring).max()
 
 
 def test_noise_free_observation_is_the_quantised_true_state():
@@ -288,7 +316,7 @@ def test_noise_free_observation_is_the_quantised_true_state():
     # the observation is the device's reading of the true state (noise off): within one code / one count
     cal_slope = 2 * 5440.0 * 10e-3 * (4.096 / 2048) / 3.3
     for r, o in zip(rows[::50], obs[::50]):
-        assert abs(o[0] - r["tension"]) <= cal_slope / 2 + 1e-3
+        assert abs(o[0] - r["tension_spring"]) <= cal_slope / 2 + 1e-3
         assert 0.0 <= r["excursion"] - o[1] <= DEFAULT_HAND.motor.excursion_per_count + 1e-9
 
 

@@ -89,7 +89,7 @@ def ref_l_thumb(q, thumb):
 
 # ----------------------------------------------------------------------------- lengths
 @pytest.mark.parametrize("finger", list(FINGERS.values()), ids=list(FINGERS))
-@pytest.mark.parametrize("q_deg", [15, 30, 49, 51, 70, 90])
+@pytest.mark.parametrize("q_deg", [15, 30, 49, 51, 59, 61, 70, 90])
 def test_l_mcp_matches_hand_computed_eqs_6_to_8(finger, q_deg):
     q = q_deg * DEG
     assert l_mcp(q, finger) == pytest.approx(ref_l_mcp(q, finger), abs=1e-12)
@@ -173,11 +173,18 @@ def test_mcp_moment_arm_matches_hand_computed_difference(q):
 
 
 @pytest.mark.parametrize("finger", list(FINGERS.values()), ids=list(FINGERS))
-def test_l_mcp_continuous_at_switch_angle_while_moment_arm_steps(finger):
+def test_l_mcp_and_moment_arm_continuous_at_switch_angle(finger):
+    """theta_c is placed where the crossed and one-sided routings have equal moment arms (params), so the
+    tendon hands over between the branches without a torque step."""
     qc = finger.routing.mcp_switch_angle
     eps = 1e-9
     assert abs(l_mcp(qc + eps, finger) - l_mcp(qc - eps, finger)) < 1e-8
-    assert abs(mcp_moment_arm(qc + eps, finger) - mcp_moment_arm(qc - eps, finger)) > 1e-4
+    assert abs(mcp_moment_arm(qc + eps, finger) - mcp_moment_arm(qc - eps, finger)) < 1e-6
+    # the two branches really differ away from theta_c (the switch is not a no-op)
+    far = qc + 10 * DEG
+    h = 1e-6
+    crossed_arm = (ref_l_mcp1(far + h, finger) - ref_l_mcp1(far - h, finger)) / (2 * h)
+    assert abs(mcp_moment_arm(far, finger) - crossed_arm) > 1e-4
 
 
 @pytest.mark.parametrize("finger", list(FINGERS.values()), ids=list(FINGERS))
