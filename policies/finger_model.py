@@ -39,7 +39,7 @@ from hand_urdf.params import DEFAULT_HAND, FingerParams, HandParams, SpringPrelo
 from hand_urdf.tendon import tendon_length_and_moment_arms
 
 CACHE_ENV = "TENDONHAND_CACHE"
-_MODEL_VERSION = 1  # bump when the energy or the solver changes, so stale caches are ignored
+_MODEL_VERSION = 2  # bump when the energy or the solver changes, so stale caches are ignored
 
 
 def cache_dir() -> Path:
@@ -129,19 +129,33 @@ def _profile_key(finger: FingerParams, hand: HandParams, preload: SpringPreload,
 def solve_profile(finger: FingerParams, hand: HandParams, preload: SpringPreload,
                   gravity: Sequence[float], bounds: Tuple[Tuple[float, float], Tuple[float, float]],
                   x_max: float, dx: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Step x over [0, x_max] and minimise E at each step (SLSQP, warm start). Returns x, q1, q2, T."""
+    """Step x over [0, x_max] and minimise E at each step (SLSQP, warm start). Returns x, q1, q2, T.
+
+    The grid ends early where eq. (12) becomes infeasible (both joints on their bounds and the SEA at its
+    travel limit); a failed SLSQP step raises instead of being passed on.
+    """
     energy = FingerEnergy(finger, hand, preload, gravity)
     xs = np.arange(0.0, x_max + 0.5 * dx, dx)
     q = np.array([bounds[0][0], bounds[1][0]], dtype=float)
     out = np.empty((xs.size, 2))
+    lo, hi = [bounds[0][0], bounds[1][0]], [bounds[0][1], bounds[1][1]]
+    n = xs.size
     for i, x in enumerate(xs):
+        if energy.stretch(np.asarray(hi, dtype=float), x) > energy.s_max + 1e-12:
+            # even with both joints at their upper bounds the SEA would pass its travel limit: eq. (12)
+            # has no feasible point from here on, so the profile ends (the block is on its stop)
+            n = i
+            break
         cons = ({"type": "ineq", "fun": lambda q, x=x: energy.stretch(q, x), "jac": energy.stretch_gradient},
                 {"type": "ineq", "fun": lambda q, x=x: energy.s_max - energy.stretch(q, x),
                  "jac": lambda q: -energy.stretch_gradient(q)})
         res = minimize(energy.energy_and_gradient, q, args=(x,), jac=True, method="SLSQP", bounds=bounds,
                        constraints=cons, options={"ftol": 1e-15, "maxiter": 200})
-        q = np.clip(res.x, [bounds[0][0], bounds[1][0]], [bounds[0][1], bounds[1][1]])
+        if not res.success:
+            raise RuntimeError(f"SLSQP failed at x = {x * 1e3:.3f} mm: {res.message}")
+        q = np.clip(res.x, lo, hi)
         out[i] = q
+    xs, out = xs[:n], out[:n]
     stretch = np.array([energy.stretch(qq, x) for qq, x in zip(out, xs)])
     tension = energy.k_t * np.clip(stretch, 0.0, None)
     return xs, out[:, 0], out[:, 1], tension

@@ -1,0 +1,86 @@
+"""Closed loop of a FingerBench env and a per-finger controller, as on the device.
+
+The controller gets exactly the device's inputs (the env's raw observation: ADC code and encoder count,
+the tick) and returns a duty; ground truth from ``info`` is recorded beside it for evaluation only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Dict, List, Optional, Tuple
+
+import numpy as np
+
+from envs.finger_bench import FingerBenchEnv
+from policies.reference_tables import FingerTables
+from policies.state_machine import Command, FingerStateMachine, State, Thresholds
+
+TERMINAL = (State.HOLD, State.HALTED_SOFT, State.HALTED_UNSTABLE, State.FAULT)
+
+
+@dataclass
+class Episode:
+    """One closed-loop run: sensor stream, truth, controller events and estimates."""
+
+    codes: np.ndarray
+    counts: np.ndarray
+    tension_meas: np.ndarray  # N, device calibration
+    excursion_meas: np.ndarray  # m
+    truth: Dict[str, np.ndarray]
+    events: List[Tuple[int, str]]
+    estimates: Any
+    final_state: str
+    calibration: Tuple[float, float]
+    metres_per_count: float
+    extra: Dict[str, Any] = field(default_factory=dict)
+
+    def first_truth_tick(self, key: str) -> Optional[int]:
+        hit = np.flatnonzero(self.truth[key])
+        return int(hit[0]) if hit.size else None
+
+    def event_tick(self, name: str) -> Optional[int]:
+        for t, e in self.events:
+            if e == name:
+                return t
+        return None
+
+
+def run_episode(env_kwargs: Dict[str, Any], tables: FingerTables, thresholds: Thresholds, seed: int,
+                max_ticks: int = 4000, extra_ticks_after_terminal: int = 0,
+                disturb: Optional[Callable[[FingerBenchEnv, int], None]] = None,
+                command: Command = Command.START, preload: Optional[float] = None,
+                stop_at_terminal: bool = True) -> Episode:
+    """Drive ``FingerBenchEnv(**env_kwargs, observation='raw')`` with a :class:`FingerStateMachine`."""
+    env = FingerBenchEnv(observation="raw", **env_kwargs)
+    obs, info = env.reset(seed=seed)
+    cal = env.module.calibration
+    mpc = env.hand.motor.excursion_per_count
+    sm = FingerStateMachine(tables, cal.slope, cal.intercept, mpc, thresholds)
+    if preload is not None:
+        sm.set_preload(preload)
+    keys = ("q_mcp", "q_pip", "tension", "tension_spring", "excursion", "contact_proximal", "contact_distal",
+            "object_deformation")
+    rec: Dict[str, list] = {k: [] for k in keys}
+    codes, counts, events = [], [], []
+    out = sm.step(int(obs[0]), int(obs[1]), 0, command)
+    events += [(t, e.name) for t, e in out.events]
+    after = None
+    for tick in range(1, max_ticks):
+        if disturb is not None:
+            disturb(env, tick)
+        obs, _, _, _, info = env.step(np.array([out.duty], dtype=np.float32))
+        codes.append(int(obs[0]))
+        counts.append(int(obs[1]))
+        for k in keys:
+            rec[k].append(info[k])
+        out = sm.step(int(obs[0]), int(obs[1]), tick)
+        events += [(t, e.name) for t, e in out.events]
+        if stop_at_terminal and out.state in TERMINAL:
+            after = tick if after is None else after
+            if tick - after >= extra_ticks_after_terminal:
+                break
+    env.close()
+    codes_a, counts_a = np.array(codes), np.array(counts)
+    return Episode(codes_a, counts_a, cal.slope * codes_a + cal.intercept, counts_a * mpc,
+                   {k: np.array(v) for k, v in rec.items()}, events, sm.est, out.state.name,
+                   (cal.slope, cal.intercept), mpc)

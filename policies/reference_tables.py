@@ -1,0 +1,105 @@
+"""Reference tables the per-finger state machine looks up on the device (float32, uniform grids).
+
+* ``free``: the free-flexion reference q1(x), q2(x), T(x) of the quasi-static model
+  (:mod:`policies.finger_model`), against which contact shows as an RMSE deviation (Section III-C).
+* ``pip_locked``: T as a function of the "locked excursion" X = l_pip(q2) + T / k_t of a finger whose MCP
+  is held (by a proximal contact): the reference for the distal-contact search. With the MCP locked, the
+  excursion beyond the proximal contact x_pc goes only into PIP motion and SEA stretch (the same fact
+  eq. (10) uses), so T_ref(x) = T_lock(X_lock(T_pc) + x - x_pc). Gravity is left out (the paper finds it
+  minimal), so the table is independent of the MCP angle at contact.
+* the ``l_pip^-1`` polynomial of eq. (11) (:mod:`policies.pip_inverse`).
+
+Everything here is generated from the hand description and the model, once, and is what the firmware
+port's generated header holds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hand_urdf.frames import Orientation
+from hand_urdf.params import DEFAULT_HAND, HandParams, SpringPreload, preload as preload_by_name
+from hand_urdf.tendon import l_pip, pip_moment_arm
+
+from .finger_model import reference_profile
+from .pip_inverse import PipInverse
+
+F32 = np.float32
+
+
+@dataclass(frozen=True)
+class UniformTable:
+    """Values on x0 + i*dx, i = 0..n-1 (float32), linearly interpolated and clamped at the ends."""
+
+    x0: np.float32
+    dx: np.float32
+    values: np.ndarray  # float32
+
+    def __call__(self, x: np.float32) -> np.float32:
+        """Golden-model lookup: the exact float32 operation sequence the C port mirrors."""
+        u = (F32(x) - self.x0) / self.dx
+        n = self.values.shape[0]
+        if u <= F32(0.0):
+            return self.values[0]
+        if u >= F32(n - 1):
+            return self.values[n - 1]
+        i = int(u)  # truncation toward zero == floor for u > 0
+        frac = u - F32(i)
+        a = self.values[i]
+        return a + frac * (self.values[i + 1] - a)
+
+
+@dataclass(frozen=True)
+class FingerTables:
+    """All tables of one finger/preload/orientation."""
+
+    t_free: UniformTable  # T_ref(x) [N], x [m]
+    q1_free: UniformTable  # q1_ref(x) [rad]
+    q2_free: UniformTable  # q2_ref(x) [rad]
+    t_locked: UniformTable  # T_lock(X) [N], X [m]
+    x_locked: UniformTable  # X_lock(T) [m], T [N] (the inverse, for X_lock(T_pc))
+    pip_inverse: tuple  # polynomial coefficients, theta [rad] = sum c_k (l / 1 mm)^k
+    pip_inverse_l_max: np.float32  # [m]
+    k_t: np.float32  # tendon stiffness [N/m] of eq. (10)
+    initial_angle: np.float32  # [rad]
+
+
+def pip_locked_profile(finger, hand: HandParams, preload: SpringPreload, samples: int = 400):
+    """(T, X) of the MCP-locked finger, no gravity: PIP balance T * dl_pip/dq2 = K (q2 - q2_0)."""
+    q = np.linspace(finger.initial_angle, finger.pip_rom, samples)
+    k = hand.springs.joint_stiffness
+    k_t = hand.sea.tendon_stiffness
+    tension = k * (q - (finger.initial_angle - preload.pip)) / pip_moment_arm(q, finger)
+    x_locked = l_pip(q, finger) + tension / k_t
+    # below the PIP break-away tension the finger does not move: X = T / k_t from T = 0
+    t_low = np.linspace(0.0, tension[0], 50, endpoint=False)
+    return np.concatenate([t_low, tension]), np.concatenate([t_low / k_t, x_locked])
+
+
+def build_tables(finger: str = "middle", preload: SpringPreload | str = "late_pip",
+                 orientation: Orientation = "sideways", hand: HandParams = DEFAULT_HAND,
+                 locked_dx: float = 0.05e-3, locked_dt: float = 0.1) -> FingerTables:
+    f = hand.finger(finger)
+    p = preload_by_name(preload) if isinstance(preload, str) else preload
+    prof = reference_profile(f, p, orientation, hand)
+    t_l, x_l = pip_locked_profile(f, hand, p)
+    x_grid = np.arange(0.0, x_l[-1] + locked_dx, locked_dx)
+    t_grid = np.arange(0.0, t_l[-1] + locked_dt, locked_dt)
+    inv = PipInverse.fit(f)
+
+    def table(x0: float, dx: float, values: np.ndarray) -> UniformTable:
+        return UniformTable(F32(x0), F32(dx), np.asarray(values, dtype=np.float32))
+
+    return FingerTables(
+        t_free=table(prof.x[0], prof.dx, prof.tension),
+        q1_free=table(prof.x[0], prof.dx, prof.q1),
+        q2_free=table(prof.x[0], prof.dx, prof.q2),
+        t_locked=table(0.0, locked_dx, np.interp(x_grid, x_l, t_l)),
+        x_locked=table(0.0, locked_dt, np.interp(t_grid, t_l, x_l)),
+        pip_inverse=tuple(F32(c) for c in inv.coefficients),
+        pip_inverse_l_max=F32(inv.l_max),
+        k_t=F32(hand.sea.tendon_stiffness),
+        initial_angle=F32(f.initial_angle),
+    )

@@ -1,0 +1,445 @@
+"""Per-finger grasp-state estimator and state machine: the golden model of the firmware (Section III-B/C).
+
+From one finger's ADC code and encoder count per 1 ms tick it detects proximal and distal contact,
+estimates both joint angles at contact (eqs. (10)-(11)), the relative object stiffness (global loading
+slope), decides rigid vs soft, halts on soft objects and on instability, and detects disturbances while
+holding. It sees only what the device sees.
+
+State diagram (names and numbers shared with the C port)::
+
+    IDLE --start--> FREE_FLEXION --RMSE>R_prox--> CONTACT_CHECK --75 ms--+--slope<S_load--> DISTAL_SEARCH
+                                                                         |                      | RMSE>R_dist
+                                                                         +--slope>=S_load--> LOADING <---+
+    LOADING --local slope>S_rigid: rigid, continue--> ... --T>=T_target--> HOLD
+    LOADING --no rigid slope within dT_eval--> HALTED_SOFT (halt_on_soft) | continue to T_target
+    LOADING --local slope<S_instab--> HALTED_UNSTABLE
+    IDLE --preload(T)--> PRELOAD --T>=T_pre--> HOLD           (disturbance detection in HOLD/HALTED_SOFT)
+    any --pause--> PAUSED --resume--> (previous state);   any --bad input--> FAULT (motor off)
+    any --open--> RELEASE --x<=0--> IDLE
+
+Contact detection (Section III-C): residuals r = T - T_ref(x) over a 50-sample window, offset-corrected
+by the window's first residual; RMSE > R_prox marks contact at the window midpoint (tick - 25). The
+contact type is the global slope (T - T_c)/(x - x_c) 75 ms after the crossing: < S_load proximal,
+>= S_load distal. After a proximal contact the distal search compares with the MCP-locked reference
+(:mod:`policies.reference_tables`) with threshold R_dist.
+
+Golden-model rules (so the C port matches tick for tick): float32 arithmetic throughout (numpy float32
+scalars, explicit operation order, sums accumulated sequentially), fixed-size ring buffers allocated
+once, an integer tick counter, inputs are raw ADC codes and encoder counts plus the calibration, outputs
+are a duty, events with their tick, and the estimates.
+
+Thresholds: R_prox 0.4 N, R_dist 1.0 N, S_load 2 N/mm are the paper's. Ours (documented in
+:class:`Thresholds`): S_rigid, S_instab, the evaluation span, the disturbance thresholds and the faults.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import List, Optional, Tuple
+
+import numpy as np
+
+from .reference_tables import FingerTables
+
+F32 = np.float32
+RING = 128  # ring-buffer length [samples]: covers the 50-sample RMSE and 80-sample slope windows
+
+
+class State(enum.IntEnum):
+    IDLE = 0
+    FREE_FLEXION = 1
+    CONTACT_CHECK = 2
+    DISTAL_SEARCH = 3
+    LOADING = 4
+    HOLD = 5
+    HALTED_SOFT = 6
+    HALTED_UNSTABLE = 7
+    PAUSED = 8
+    FAULT = 9
+    PRELOAD = 10
+    RELEASE = 11
+
+
+class Event(enum.IntEnum):
+    STARTED = 1
+    CONTACT_CROSSING = 2  # RMSE passed R_prox (tick of the crossing)
+    PROXIMAL_CONTACT = 3  # tick = the contact sample (window midpoint)
+    DISTAL_CONTACT = 4
+    RIGID = 5
+    SOFT = 6
+    UNSTABLE = 7
+    TARGET_REACHED = 8
+    PRELOADED = 9
+    FORCED_EXTENSION = 10  # tension rose while holding
+    FORCED_FLEXION = 11  # tension fell while holding
+    SUPPORT_LOST = 12  # tension fell to near zero: object released / support lost
+    PAUSED = 13
+    RESUMED = 14
+    FAULT_ADC_RANGE = 15
+    FAULT_ENCODER_JUMP = 16
+    FAULT_TICK_GAP = 17
+    RELEASED = 18
+
+
+class Command(enum.IntEnum):
+    NONE = 0
+    START = 1  # grasp: flex, detect, load
+    PRELOAD = 2  # flex until the preload tension, then hold
+    OPEN = 3  # pay the tendon out back to zero excursion
+    STOP = 4  # motor off, back to IDLE
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """Estimator thresholds and control constants (SI: N, m, N/m, ticks)."""
+
+    window: int = 50  # RMSE window [samples] (paper)
+    type_delay: int = 75  # contact-type decision delay [ticks] (paper: 75 ms)
+    r_prox: float = 0.4  # N (paper)
+    r_dist: float = 1.0  # N (paper)
+    s_load: float = 2000.0  # N/m = 2 N/mm (paper)
+    # ours: with the pad bottoming, a rigid adaptive contact drives the 80-sample local slope past
+    # ~4.1 N/mm by 20 N above contact, the 12 % infill object stays at ~3.8 N/mm (measured on FingerBench)
+    s_rigid: float = 4000.0  # N/m
+    # ours: during loading the slope never falls below ~1.5 N/mm unless the object slips or the finger
+    # buckles (tip ejection), when it collapses toward the free-flexion slope (~0.5 N/mm)
+    s_instab: float = 800.0  # N/m
+    slope_window: int = 80  # local-slope span [samples]: long enough that ADC noise stays below 2 %
+    slope_min_dx: float = 40.0e-6  # m: below this span of excursion the local slope is not evaluated
+    rigid_eval_tension: float = 20.0  # N above the distal contact by which a rigid slope must have shown
+    target_tension: float = 40.0  # N: loading target (paper's Table III test loads to 40 N)
+    halt_on_soft: bool = True  # the paper's algorithm; Table III's test loads soft objects to 40 N too
+    blank_excursion: float = 3.0e-3  # m: no contact search before the finger has left its stops
+    duty_close: float = 1.0  # motor duty while flexing and loading
+    duty_preload: float = 0.3
+    duty_open: float = -1.0
+    hold_settle: int = 50  # ticks after entering HOLD before the baseline is taken
+    dist_extension: float = 0.6  # N above the hold baseline: forced extension
+    dist_flexion: float = 0.6  # N below the baseline: forced flexion
+    support_lost_fraction: float = 0.25  # tension below this fraction of the baseline: support lost
+    dist_persist: int = 10  # ticks a disturbance must persist
+    adc_min_valid: int = 1  # codes 0 and >= adc_max_valid mean a broken wire / shorted wiper
+    adc_max_valid: int = 2046
+    max_counts_per_tick: int = 40  # ~9 mm/s above no-load speed: an encoder jump beyond this is a fault
+
+
+@dataclass
+class Estimates:
+    """What the estimator reports (SI; angles absolute [rad]). NaN until known."""
+
+    x_pc: np.float32 = F32(np.nan)
+    t_pc: np.float32 = F32(np.nan)
+    x_dc: np.float32 = F32(np.nan)
+    t_dc: np.float32 = F32(np.nan)
+    q1: np.float32 = F32(np.nan)
+    q2: np.float32 = F32(np.nan)
+    k_rel: np.float32 = F32(np.nan)  # global slope from distal contact [N/m]
+    max_local_slope: np.float32 = F32(np.nan)
+    grasp: int = 0  # 0 unknown, 1 adaptive (proximal then distal), 2 distal-only
+    rigid: int = -1  # -1 unknown, 1 rigid, 0 soft
+    hold_baseline: np.float32 = F32(np.nan)
+    rmse: np.float32 = F32(0.0)
+    local_slope: np.float32 = F32(np.nan)
+    global_slope: np.float32 = F32(np.nan)
+
+
+@dataclass
+class TickOutput:
+    duty: np.float32
+    state: State
+    events: List[Tuple[int, Event]] = field(default_factory=list)
+
+
+class FingerStateMachine:
+    """One PSF channel. ``step(code, counts, tick, command, pause)`` once per 1 ms tick."""
+
+    def __init__(self, tables: FingerTables, calibration_slope: float, calibration_intercept: float,
+                 metres_per_count: float, thresholds: Thresholds = Thresholds()) -> None:
+        self.tab = tables
+        self.th = thresholds
+        self.cal_a = F32(calibration_slope)
+        self.cal_b = F32(calibration_intercept)
+        self.mpc = F32(metres_per_count)
+        th = thresholds
+        self._r_prox2 = F32(th.r_prox) * F32(th.r_prox)
+        self._r_dist2 = F32(th.r_dist) * F32(th.r_dist)
+        self._inv_window = F32(1.0) / F32(th.window)
+        # ring buffers, allocated once
+        self.buf_t = np.zeros(RING, dtype=np.float32)
+        self.buf_x = np.zeros(RING, dtype=np.float32)
+        self.buf_r = np.zeros(RING, dtype=np.float32)
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        self.state = State.IDLE
+        self.resume_state = State.IDLE
+        self.est = Estimates()
+        self.n = 0  # samples written to the ring since the phase began
+        self.head = -1
+        self.last_tick = -1
+        self.last_counts = 0
+        self.phase_tick = 0  # tick the current phase began
+        self.crossing_tick = -1
+        self.contact_tick = -1
+        self.x_lock0 = F32(0.0)
+        self.preload_target = F32(2.5)
+        self.dist_count = 0
+        self.dist_sign = 0
+        self.rigid_seen = False
+        self.t = F32(0.0)
+        self.x = F32(0.0)
+        self.buf_t[:] = 0
+        self.buf_x[:] = 0
+        self.buf_r[:] = 0
+
+    def _push(self, t: np.float32, x: np.float32, r: np.float32) -> None:
+        self.head = (self.head + 1) % RING
+        self.buf_t[self.head] = t
+        self.buf_x[self.head] = x
+        self.buf_r[self.head] = r
+        self.n += 1
+
+    def _ago(self, k: int) -> int:
+        """Ring index of the sample k ticks before the newest."""
+        return (self.head - k) % RING
+
+    def _rmse2(self) -> np.float32:
+        """Mean square of the window's residuals after removing the window's first residual."""
+        w = self.th.window
+        first = self.buf_r[self._ago(w - 1)]
+        acc = F32(0.0)
+        for k in range(w - 1, -1, -1):  # oldest to newest, sequential float32 sum
+            d = self.buf_r[self._ago(k)] - first
+            acc = acc + d * d
+        return acc * self._inv_window
+
+    def _local_slope(self) -> Optional[np.float32]:
+        w = self.th.slope_window
+        if self.n <= w:
+            return None
+        i0 = self._ago(w)
+        dx = self.x - self.buf_x[i0]
+        if dx < F32(self.th.slope_min_dx):
+            return None
+        return (self.t - self.buf_t[i0]) / dx
+
+    # ------------------------------------------------------------------ tick
+    def step(self, code: int, counts: int, tick: int, command: Command = Command.NONE,
+             pause: bool = False) -> TickOutput:
+        ev: List[Tuple[int, Event]] = []
+        th = self.th
+        # ---- input validation (any state): faults switch the motor off
+        fault = None
+        if code < th.adc_min_valid or code > th.adc_max_valid:
+            fault = Event.FAULT_ADC_RANGE
+        elif self.last_tick >= 0 and tick != self.last_tick + 1:
+            fault = Event.FAULT_TICK_GAP
+        elif self.last_tick >= 0 and abs(counts - self.last_counts) > th.max_counts_per_tick:
+            fault = Event.FAULT_ENCODER_JUMP
+        self.last_tick = tick
+        self.last_counts = counts
+        if fault is not None and self.state != State.FAULT:
+            self.state = State.FAULT
+            ev.append((tick, fault))
+        if self.state == State.FAULT:
+            if command == Command.STOP:
+                self.reset()
+                self.last_tick, self.last_counts = tick, counts
+            return TickOutput(F32(0.0), State.FAULT if self.state == State.FAULT else self.state, ev)
+
+        t = self.cal_a * F32(code) + self.cal_b
+        x = F32(counts) * self.mpc
+        self.t, self.x = t, x
+
+        # ---- commands and pause
+        if command == Command.STOP:
+            self.reset()
+            self.last_tick, self.last_counts = tick, counts
+            return TickOutput(F32(0.0), self.state, ev)
+        if command == Command.OPEN:
+            self.state = State.RELEASE
+        elif command == Command.START and self.state in (State.IDLE, State.HOLD, State.HALTED_SOFT,
+                                                          State.HALTED_UNSTABLE):
+            self.est = Estimates()
+            self.rigid_seen = False
+            self._enter(State.FREE_FLEXION, tick)
+            ev.append((tick, Event.STARTED))
+        elif command == Command.PRELOAD and self.state == State.IDLE:
+            self._enter(State.PRELOAD, tick)
+        if pause and self.state not in (State.PAUSED, State.IDLE, State.RELEASE):
+            self.resume_state = self.state
+            self.state = State.PAUSED
+            ev.append((tick, Event.PAUSED))
+        elif not pause and self.state == State.PAUSED:
+            self.state = self.resume_state
+            ev.append((tick, Event.RESUMED))
+
+        s = self.state
+        duty = F32(0.0)
+        if s == State.FREE_FLEXION:
+            duty = self._free_flexion(t, x, tick, ev)
+        elif s == State.CONTACT_CHECK:
+            duty = self._contact_check(t, x, tick, ev)
+        elif s == State.DISTAL_SEARCH:
+            duty = self._distal_search(t, x, tick, ev)
+        elif s == State.LOADING:
+            duty = self._loading(t, x, tick, ev)
+        elif s in (State.HOLD, State.HALTED_SOFT):
+            self._watch_disturbance(t, tick, ev)
+        elif s == State.PRELOAD:
+            if t >= self.preload_target:
+                self._enter(State.HOLD, tick)
+                ev.append((tick, Event.PRELOADED))
+            else:
+                duty = F32(th.duty_preload)
+        elif s == State.RELEASE:
+            if x <= F32(0.0):
+                self._enter(State.IDLE, tick)
+                ev.append((tick, Event.RELEASED))
+            else:
+                duty = F32(th.duty_open)
+        # PAUSED, IDLE, HALTED_UNSTABLE: motor off (the gearbox holds the spool)
+        return TickOutput(duty, self.state, ev)
+
+    def set_preload(self, tension: float) -> None:
+        """Target tension [N] of the PRELOAD command (e.g. 2.5 N before a blind sweep)."""
+        self.preload_target = F32(tension)
+
+    def _enter(self, state: State, tick: int) -> None:
+        self.state = state
+        self.phase_tick = tick
+        if state in (State.FREE_FLEXION, State.DISTAL_SEARCH, State.LOADING):
+            self.n = 0
+        if state == State.HOLD:
+            self.dist_count = 0
+            self.dist_sign = 0
+            self.est.hold_baseline = F32(np.nan)
+
+    # ------------------------------------------------------------------ phases
+    def _free_flexion(self, t, x, tick, ev) -> np.float32:
+        th = self.th
+        r = t - self.tab.t_free(x)
+        self._push(t, x, r)
+        if x >= F32(th.blank_excursion) and self.n >= th.window:
+            m2 = self._rmse2()
+            self.est.rmse = F32(np.sqrt(m2))
+            if m2 > self._r_prox2:
+                self.crossing_tick = tick
+                mid = self._ago(th.window // 2)
+                self.est.x_pc = self.buf_x[mid]
+                self.est.t_pc = self.buf_t[mid]
+                self.contact_tick = tick - th.window // 2
+                ev.append((tick, Event.CONTACT_CROSSING))
+                self._enter(State.CONTACT_CHECK, tick)
+        return F32(th.duty_close)
+
+    def _contact_check(self, t, x, tick, ev) -> np.float32:
+        th = self.th
+        if tick - self.crossing_tick < th.type_delay:
+            return F32(th.duty_close)
+        dx = x - self.est.x_pc
+        slope = (t - self.est.t_pc) / dx if dx > F32(0.0) else F32(np.inf)
+        self.est.global_slope = slope
+        if slope < F32(th.s_load):
+            ev.append((self.contact_tick, Event.PROXIMAL_CONTACT))
+            self.est.grasp = 1
+            self.est.q1 = self.tab.q1_free(self.est.x_pc)
+            self.x_lock0 = self.tab.x_locked(self.est.t_pc)
+            self._enter(State.DISTAL_SEARCH, tick)
+        else:
+            ev.append((self.contact_tick, Event.DISTAL_CONTACT))
+            self.est.grasp = 2
+            # distal-only: the contact sample is the distal contact; angles from the free reference
+            self.est.x_dc, self.est.t_dc = self.est.x_pc, self.est.t_pc
+            self.est.x_pc, self.est.t_pc = F32(np.nan), F32(np.nan)
+            self.est.q1 = self.tab.q1_free(self.est.x_dc)
+            self.est.q2 = self.tab.q2_free(self.est.x_dc)
+            self._start_loading(tick)
+        return F32(th.duty_close)
+
+    def _distal_search(self, t, x, tick, ev) -> np.float32:
+        th = self.th
+        r = t - self.tab.t_locked(self.x_lock0 + (x - self.est.x_pc))
+        self._push(t, x, r)
+        if self.n >= th.window:
+            m2 = self._rmse2()
+            self.est.rmse = F32(np.sqrt(m2))
+            if m2 > self._r_dist2:
+                mid = self._ago(th.window // 2)
+                self.est.x_dc = self.buf_x[mid]
+                self.est.t_dc = self.buf_t[mid]
+                ev.append((tick - th.window // 2, Event.DISTAL_CONTACT))
+                # eq. (10): excursion that went into PIP motion; eq. (11): the PIP angle
+                d_pip = (self.est.x_dc - self.est.x_pc) - (self.est.t_dc - self.est.t_pc) / self.tab.k_t
+                self.est.q2 = self.tab.q2_free(self.est.x_pc) + self._pip_inverse(d_pip)
+                self._start_loading(tick)
+        return F32(th.duty_close)
+
+    def _pip_inverse(self, length: np.float32) -> np.float32:
+        u = min(max(length, F32(0.0)), self.tab.pip_inverse_l_max) * F32(1000.0)
+        acc = F32(0.0)
+        for c in reversed(self.tab.pip_inverse):  # Horner, highest order first
+            acc = acc * u + c
+        return acc
+
+    def _start_loading(self, tick: int) -> None:
+        self._enter(State.LOADING, tick)
+        self.est.max_local_slope = F32(-np.inf)
+
+    def _loading(self, t, x, tick, ev) -> np.float32:
+        th = self.th
+        self._push(t, x, F32(0.0))
+        dx = x - self.est.x_dc
+        if dx > F32(0.0):
+            self.est.global_slope = (t - self.est.t_dc) / dx
+            self.est.k_rel = self.est.global_slope
+        slope = self._local_slope()
+        if slope is not None:
+            self.est.local_slope = slope
+            if slope > self.est.max_local_slope:
+                self.est.max_local_slope = slope
+            if slope > F32(th.s_rigid) and not self.rigid_seen:
+                self.rigid_seen = True
+                self.est.rigid = 1
+                ev.append((tick, Event.RIGID))
+            if slope < F32(th.s_instab):
+                ev.append((tick, Event.UNSTABLE))
+                self._enter(State.HALTED_UNSTABLE, tick)
+                return F32(0.0)
+        if not self.rigid_seen and self.est.rigid != 0 and t - self.est.t_dc >= F32(th.rigid_eval_tension):
+            self.est.rigid = 0
+            ev.append((tick, Event.SOFT))
+            if th.halt_on_soft:
+                self._enter(State.HALTED_SOFT, tick)
+                return F32(0.0)
+        if t >= F32(th.target_tension):
+            ev.append((tick, Event.TARGET_REACHED))
+            self._enter(State.HOLD, tick)
+            return F32(0.0)
+        return F32(th.duty_close)
+
+    def _watch_disturbance(self, t, tick, ev) -> None:
+        th = self.th
+        if tick - self.phase_tick < th.hold_settle:
+            return
+        if np.isnan(self.est.hold_baseline):
+            self.est.hold_baseline = t
+            return
+        base = self.est.hold_baseline
+        sign = 0
+        if t < base * F32(th.support_lost_fraction):
+            sign = -2
+        elif t > base + F32(th.dist_extension):
+            sign = 1
+        elif t < base - F32(th.dist_flexion):
+            sign = -1
+        if sign != 0 and sign == self.dist_sign:
+            self.dist_count += 1
+        else:
+            self.dist_count = 1 if sign != 0 else 0
+            self.dist_sign = sign
+        if sign != 0 and self.dist_count == th.dist_persist:
+            kind = {1: Event.FORCED_EXTENSION, -1: Event.FORCED_FLEXION, -2: Event.SUPPORT_LOST}[sign]
+            ev.append((tick - th.dist_persist + 1, kind))

@@ -1,0 +1,86 @@
+"""Each experiment runs in ``--quick`` mode, writes its files, and records the paper targets it checks.
+
+Every experiment runs once per worker, in a subprocess, into a temporary output folder (and a temporary
+profile cache); the tests then read its ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+EXPERIMENTS = ("free_flexion", "bench", "soft_model_choice", "sea_cyclic")
+PNG = {"free_flexion": "free_flexion.png", "sea_cyclic": "sea_cyclic.png"}
+
+
+@pytest.fixture(scope="module")
+def out_root(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("experiments")
+
+
+@functools.lru_cache(maxsize=None)
+def run_quick(name: str, root: Path) -> subprocess.CompletedProcess:
+    env = dict(os.environ, TENDONHAND_CACHE=str(root / "profile_cache"), MPLBACKEND="Agg")
+    return subprocess.run([sys.executable, "-m", f"experiments.{name}", "--quick", "--out", str(root)],
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+
+
+def summary(name: str, root: Path) -> dict:
+    proc = run_quick(name, root)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads((root / name / "summary.json").read_text())
+
+
+@pytest.mark.parametrize("name", EXPERIMENTS)
+def test_experiment_runs_in_quick_mode_and_writes_its_files(name, out_root):
+    proc = run_quick(name, out_root)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    d = out_root / name
+    for f in ("summary.json", "report.md", *([PNG[name]] if name in PNG else [])):
+        assert (d / f).is_file() and (d / f).stat().st_size > 0, f
+    s = json.loads((d / "summary.json").read_text())
+    assert s["experiment"] == name and s["quick"] is True
+
+
+@pytest.mark.parametrize("check", ["closing_time_within_15pct", "late_pip_holds_pip_until_mcp_past_55deg",
+                                   "early_pip_moves_both_together", "late_pip_angles_rms_within_2deg",
+                                   "late_pip_tension_rms_within_0_5N"])
+def test_free_flexion_meets_paper_target(check, out_root):
+    s = summary("free_flexion", out_root)
+    assert s["checks"][check] is True, {k: (v["closing_time_s"], v["mcp_deg_when_pip_leaves_initial_plus_3deg"])
+                                         for k, v in s["conditions"].items()}
+
+
+def test_free_flexion_records_closing_time_near_1_3s(out_root):
+    s = summary("free_flexion", out_root)
+    t = s["conditions"]["sideways/late_pip"]["closing_time_s"]
+    assert abs(t - 1.3) <= 0.15 * 1.3
+    assert s["pip_inverse"]["order"] == 5 and s["pip_inverse"]["max_error_deg"] < 0.2
+
+
+def test_soft_model_choice_picks_the_lumped_shell(out_root):
+    s = summary("soft_model_choice", out_root)
+    assert s["chosen"] == "lumped_shell"
+    assert s["worst_factor_off_law"]["lumped_shell"] < 1.1
+    assert s["tunnelled"]["lumped_shell"] is False
+
+
+def test_sea_cyclic_quick_errors_within_paper_bounds(out_root):
+    s = summary("sea_cyclic", out_root)
+    assert s["cycles"] == 2000
+    assert s["first_two_cycles_peak_error_N"] < 0.9
+    assert s["max_mean_error_N"] < 1.0
+
+
+def test_bench_reports_positive_step_rates(out_root):
+    s = summary("bench", out_root)
+    rates = s["steps_per_s"]
+    assert set(rates) >= {"env", "layer", "bare_static", "bare_in_situ"}
+    assert all(v > 0 for v in rates.values())
