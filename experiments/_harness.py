@@ -84,3 +84,18 @@ def run_episode(env_kwargs: Dict[str, Any], tables: FingerTables, thresholds: Th
     return Episode(codes_a, counts_a, cal.slope * codes_a + cal.intercept, counts_a * mpc,
                    {k: np.array(v) for k, v in rec.items()}, events, sm.est, out.state.name,
                    (cal.slope, cal.intercept), mpc)
+
+
+def replay(ep: Episode, tables: FingerTables, thresholds: Thresholds) -> FingerStateMachine:
+    """Run a fresh state machine over a recorded sensor stream (open-loop replay).
+
+    Valid for streams recorded while the controller drove the motor at a constant duty (the Table III
+    loading), where the stream does not depend on the thresholds.
+    """
+    sm = FingerStateMachine(tables, ep.calibration[0], ep.calibration[1], ep.metres_per_count, thresholds)
+    sm.step(int(ep.codes[0]), int(ep.counts[0]), 0, Command.START)
+    for tick in range(1, ep.codes.size):
+        out = sm.step(int(ep.codes[tick]), int(ep.counts[tick]), tick)
+        if out.state in TERMINAL:
+            break
+    return sm

@@ -161,7 +161,8 @@ def plot_profiles(path: Path, thresholds: Thresholds) -> None:
         for ax in axes[:, col]:
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7)
-    fig.suptitle("Contact detection on FingerBench (cf. paper Fig. 9d); dotted verticals: detected contacts")
+    fig.suptitle("Contact detection on FingerBench (cf. paper Fig. 9d): RMSE against the free reference; "
+                 "dotted verticals: detected contacts")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
