@@ -8,6 +8,7 @@ from typing import Any, Dict, Optional, Tuple
 
 import gymnasium as gym
 import numpy as np
+import pybullet as pb
 from gymnasium import spaces
 
 from hand_urdf.frames import ORIENTATIONS, gravity_in_finger_frame
@@ -222,6 +223,22 @@ class FingerBenchEnv(gym.Env):
             "pad_compression": m.q[2],
             "object_deformation": self.object.deformation if self.object is not None else 0.0,
         }
+
+    def apply_fingertip_force(self, force: float) -> None:
+        """Push on the fingertip for the next step only [N], normal to the distal phalanx's palmar face.
+
+        Positive pushes toward the back of the hand (forced extension), negative toward the palm
+        (forced flexion). The point is the middle of the silicone pad. For disturbance experiments: a
+        controller never calls this.
+        """
+        if self.module is None:
+            raise RuntimeError("call reset() before apply_fingertip_force()")
+        if not math.isfinite(force):
+            raise ValueError(f"force must be finite, got {force}")
+        f = self.hand.finger(self.finger_name)
+        point = (f.distal_length * (1.0 + self.hand.pad.start_fraction) / 2.0, 0.0, -f.thickness / 2.0)
+        self.sim.client.applyExternalForce(self.finger_body, self.module.distal_links[0], [0.0, 0.0, float(force)],
+                                           point, pb.LINK_FRAME)
 
     def render(self):
         if self.render_mode != "rgb_array" or self.sim is None:
