@@ -39,16 +39,21 @@ class UniformTable:
 
     def __call__(self, x: np.float32) -> np.float32:
         """Golden-model lookup: the exact float32 operation sequence the C port mirrors."""
-        u = (F32(x) - self.x0) / self.dx
+        f = self.values.dtype.type
+        u = (f(x) - self.x0) / self.dx
         n = self.values.shape[0]
-        if u <= F32(0.0):
+        if u <= f(0.0):
             return self.values[0]
-        if u >= F32(n - 1):
+        if u >= f(n - 1):
             return self.values[n - 1]
         i = int(u)  # truncation toward zero == floor for u > 0
-        frac = u - F32(i)
+        frac = u - f(i)
         a = self.values[i]
         return a + frac * (self.values[i + 1] - a)
+
+    def astype(self, dtype) -> "UniformTable":
+        f = np.dtype(dtype).type
+        return UniformTable(f(self.x0), f(self.dx), self.values.astype(f))
 
 
 @dataclass(frozen=True)
@@ -64,6 +69,15 @@ class FingerTables:
     pip_inverse_l_max: np.float32  # [m]
     k_t: np.float32  # tendon stiffness [N/m] of eq. (10)
     initial_angle: np.float32  # [rad]
+
+
+    def astype(self, dtype) -> "FingerTables":
+        """The same tables in another float type (float64 for the precision comparison)."""
+        f = np.dtype(dtype).type
+        return FingerTables(self.t_free.astype(f), self.q1_free.astype(f), self.q2_free.astype(f),
+                            self.t_locked.astype(f), self.x_locked.astype(f),
+                            tuple(f(c) for c in self.pip_inverse), f(self.pip_inverse_l_max), f(self.k_t),
+                            f(self.initial_angle))
 
 
 def pip_locked_profile(finger, hand: HandParams, preload: SpringPreload, samples: int = 400):

@@ -155,27 +155,30 @@ class FingerStateMachine:
     """One PSF channel. ``step(code, counts, tick, command, pause)`` once per 1 ms tick."""
 
     def __init__(self, tables: FingerTables, calibration_slope: float, calibration_intercept: float,
-                 metres_per_count: float, thresholds: Thresholds = Thresholds()) -> None:
-        self.tab = tables
+                 metres_per_count: float, thresholds: Thresholds = Thresholds(), dtype=np.float32) -> None:
+        # float32 is the golden model (the firmware's arithmetic); float64 exists to measure what the
+        # single precision changes (tests compare the two on the golden traces)
+        self.F = np.dtype(dtype).type
+        self.tab = tables.astype(self.F) if self.F is not np.float32 else tables
         self.th = thresholds
-        self.cal_a = F32(calibration_slope)
-        self.cal_b = F32(calibration_intercept)
-        self.mpc = F32(metres_per_count)
+        self.cal_a = self.F(calibration_slope)
+        self.cal_b = self.F(calibration_intercept)
+        self.mpc = self.F(metres_per_count)
         th = thresholds
-        self._r_prox2 = F32(th.r_prox) * F32(th.r_prox)
-        self._r_dist2 = F32(th.r_dist) * F32(th.r_dist)
-        self._inv_window = F32(1.0) / F32(th.window)
+        self._r_prox2 = self.F(th.r_prox) * self.F(th.r_prox)
+        self._r_dist2 = self.F(th.r_dist) * self.F(th.r_dist)
+        self._inv_window = self.F(1.0) / self.F(th.window)
         # ring buffers, allocated once
-        self.buf_t = np.zeros(RING, dtype=np.float32)
-        self.buf_x = np.zeros(RING, dtype=np.float32)
-        self.buf_r = np.zeros(RING, dtype=np.float32)
+        self.buf_t = np.zeros(RING, dtype=self.F)
+        self.buf_x = np.zeros(RING, dtype=self.F)
+        self.buf_r = np.zeros(RING, dtype=self.F)
         self.reset()
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         self.state = State.IDLE
         self.resume_state = State.IDLE
-        self.est = Estimates()
+        self.est = self._fresh_estimates()
         self.n = 0  # samples written to the ring since the phase began
         self.head = -1
         self.last_tick = -1
@@ -183,16 +186,23 @@ class FingerStateMachine:
         self.phase_tick = 0  # tick the current phase began
         self.crossing_tick = -1
         self.contact_tick = -1
-        self.x_lock0 = F32(0.0)
-        self.preload_target = F32(2.5)
+        self.x_lock0 = self.F(0.0)
+        self.preload_target = self.F(2.5)
         self.dist_count = 0
         self.dist_sign = 0
         self.rigid_seen = False
-        self.t = F32(0.0)
-        self.x = F32(0.0)
+        self.t = self.F(0.0)
+        self.x = self.F(0.0)
         self.buf_t[:] = 0
         self.buf_x[:] = 0
         self.buf_r[:] = 0
+
+    def _fresh_estimates(self) -> "Estimates":
+        est = Estimates()
+        for name in ("x_pc", "t_pc", "x_dc", "t_dc", "q1", "q2", "k_rel", "max_local_slope", "hold_baseline",
+                     "rmse", "local_slope", "global_slope"):
+            setattr(est, name, self.F(getattr(est, name)))
+        return est
 
     def _push(self, t: np.float32, x: np.float32, r: np.float32) -> None:
         self.head = (self.head + 1) % RING
@@ -209,7 +219,7 @@ class FingerStateMachine:
         """Mean square of the window's residuals after removing the window's first residual."""
         w = self.th.window
         first = self.buf_r[self._ago(w - 1)]
-        acc = F32(0.0)
+        acc = self.F(0.0)
         for k in range(w - 1, -1, -1):  # oldest to newest, sequential float32 sum
             d = self.buf_r[self._ago(k)] - first
             acc = acc + d * d
@@ -221,7 +231,7 @@ class FingerStateMachine:
             return None
         i0 = self._ago(w)
         dx = self.x - self.buf_x[i0]
-        if dx < F32(self.th.slope_min_dx):
+        if dx < self.F(self.th.slope_min_dx):
             return None
         return (self.t - self.buf_t[i0]) / dx
 
@@ -247,22 +257,22 @@ class FingerStateMachine:
             if command == Command.STOP:
                 self.reset()
                 self.last_tick, self.last_counts = tick, counts
-            return TickOutput(F32(0.0), State.FAULT if self.state == State.FAULT else self.state, ev)
+            return TickOutput(self.F(0.0), State.FAULT if self.state == State.FAULT else self.state, ev)
 
-        t = self.cal_a * F32(code) + self.cal_b
-        x = F32(counts) * self.mpc
+        t = self.cal_a * self.F(code) + self.cal_b
+        x = self.F(counts) * self.mpc
         self.t, self.x = t, x
 
         # ---- commands and pause
         if command == Command.STOP:
             self.reset()
             self.last_tick, self.last_counts = tick, counts
-            return TickOutput(F32(0.0), self.state, ev)
+            return TickOutput(self.F(0.0), self.state, ev)
         if command == Command.OPEN:
             self.state = State.RELEASE
         elif command == Command.START and self.state in (State.IDLE, State.HOLD, State.HALTED_SOFT,
                                                           State.HALTED_UNSTABLE):
-            self.est = Estimates()
+            self.est = self._fresh_estimates()
             self.rigid_seen = False
             self._enter(State.FREE_FLEXION, tick)
             ev.append((tick, Event.STARTED))
@@ -277,7 +287,7 @@ class FingerStateMachine:
             ev.append((tick, Event.RESUMED))
 
         s = self.state
-        duty = F32(0.0)
+        duty = self.F(0.0)
         if s == State.FREE_FLEXION:
             duty = self._free_flexion(t, x, tick, ev)
         elif s == State.CONTACT_CHECK:
@@ -293,19 +303,19 @@ class FingerStateMachine:
                 self._enter(State.HOLD, tick)
                 ev.append((tick, Event.PRELOADED))
             else:
-                duty = F32(th.duty_preload)
+                duty = self.F(th.duty_preload)
         elif s == State.RELEASE:
-            if x <= F32(0.0):
+            if x <= self.F(0.0):
                 self._enter(State.IDLE, tick)
                 ev.append((tick, Event.RELEASED))
             else:
-                duty = F32(th.duty_open)
+                duty = self.F(th.duty_open)
         # PAUSED, IDLE, HALTED_UNSTABLE: motor off (the gearbox holds the spool)
         return TickOutput(duty, self.state, ev)
 
     def set_preload(self, tension: float) -> None:
         """Target tension [N] of the PRELOAD command (e.g. 2.5 N before a blind sweep)."""
-        self.preload_target = F32(tension)
+        self.preload_target = self.F(tension)
 
     def _enter(self, state: State, tick: int) -> None:
         self.state = state
@@ -315,16 +325,16 @@ class FingerStateMachine:
         if state == State.HOLD:
             self.dist_count = 0
             self.dist_sign = 0
-            self.est.hold_baseline = F32(np.nan)
+            self.est.hold_baseline = self.F(np.nan)
 
     # ------------------------------------------------------------------ phases
     def _free_flexion(self, t, x, tick, ev) -> np.float32:
         th = self.th
         r = t - self.tab.t_free(x)
         self._push(t, x, r)
-        if x >= F32(th.blank_excursion) and self.n >= th.window:
+        if x >= self.F(th.blank_excursion) and self.n >= th.window:
             m2 = self._rmse2()
-            self.est.rmse = F32(np.sqrt(m2))
+            self.est.rmse = self.F(np.sqrt(m2))
             if m2 > self._r_prox2:
                 self.crossing_tick = tick
                 mid = self._ago(th.window // 2)
@@ -333,16 +343,16 @@ class FingerStateMachine:
                 self.contact_tick = tick - th.window // 2
                 ev.append((tick, Event.CONTACT_CROSSING))
                 self._enter(State.CONTACT_CHECK, tick)
-        return F32(th.duty_close)
+        return self.F(th.duty_close)
 
     def _contact_check(self, t, x, tick, ev) -> np.float32:
         th = self.th
         if tick - self.crossing_tick < th.type_delay:
-            return F32(th.duty_close)
+            return self.F(th.duty_close)
         dx = x - self.est.x_pc
-        slope = (t - self.est.t_pc) / dx if dx > F32(0.0) else F32(np.inf)
+        slope = (t - self.est.t_pc) / dx if dx > self.F(0.0) else self.F(np.inf)
         self.est.global_slope = slope
-        if slope < F32(th.s_load):
+        if slope < self.F(th.s_load):
             ev.append((self.contact_tick, Event.PROXIMAL_CONTACT))
             self.est.grasp = 1
             self.est.q1 = self.tab.q1_free(self.est.x_pc)
@@ -353,11 +363,11 @@ class FingerStateMachine:
             self.est.grasp = 2
             # distal-only: the contact sample is the distal contact; angles from the free reference
             self.est.x_dc, self.est.t_dc = self.est.x_pc, self.est.t_pc
-            self.est.x_pc, self.est.t_pc = F32(np.nan), F32(np.nan)
+            self.est.x_pc, self.est.t_pc = self.F(np.nan), self.F(np.nan)
             self.est.q1 = self.tab.q1_free(self.est.x_dc)
             self.est.q2 = self.tab.q2_free(self.est.x_dc)
             self._start_loading(tick)
-        return F32(th.duty_close)
+        return self.F(th.duty_close)
 
     def _distal_search(self, t, x, tick, ev) -> np.float32:
         th = self.th
@@ -365,7 +375,7 @@ class FingerStateMachine:
         self._push(t, x, r)
         if self.n >= th.window:
             m2 = self._rmse2()
-            self.est.rmse = F32(np.sqrt(m2))
+            self.est.rmse = self.F(np.sqrt(m2))
             if m2 > self._r_dist2:
                 mid = self._ago(th.window // 2)
                 self.est.x_dc = self.buf_x[mid]
@@ -375,24 +385,24 @@ class FingerStateMachine:
                 d_pip = (self.est.x_dc - self.est.x_pc) - (self.est.t_dc - self.est.t_pc) / self.tab.k_t
                 self.est.q2 = self.tab.q2_free(self.est.x_pc) + self._pip_inverse(d_pip)
                 self._start_loading(tick)
-        return F32(th.duty_close)
+        return self.F(th.duty_close)
 
     def _pip_inverse(self, length: np.float32) -> np.float32:
-        u = min(max(length, F32(0.0)), self.tab.pip_inverse_l_max) * F32(1000.0)
-        acc = F32(0.0)
+        u = min(max(length, self.F(0.0)), self.tab.pip_inverse_l_max) * self.F(1000.0)
+        acc = self.F(0.0)
         for c in reversed(self.tab.pip_inverse):  # Horner, highest order first
             acc = acc * u + c
         return acc
 
     def _start_loading(self, tick: int) -> None:
         self._enter(State.LOADING, tick)
-        self.est.max_local_slope = F32(-np.inf)
+        self.est.max_local_slope = self.F(-np.inf)
 
     def _loading(self, t, x, tick, ev) -> np.float32:
         th = self.th
-        self._push(t, x, F32(0.0))
+        self._push(t, x, self.F(0.0))
         dx = x - self.est.x_dc
-        if dx > F32(0.0):
+        if dx > self.F(0.0):
             self.est.global_slope = (t - self.est.t_dc) / dx
             self.est.k_rel = self.est.global_slope
         slope = self._local_slope()
@@ -400,25 +410,25 @@ class FingerStateMachine:
             self.est.local_slope = slope
             if slope > self.est.max_local_slope:
                 self.est.max_local_slope = slope
-            if slope > F32(th.s_rigid) and not self.rigid_seen:
+            if slope > self.F(th.s_rigid) and not self.rigid_seen:
                 self.rigid_seen = True
                 self.est.rigid = 1
                 ev.append((tick, Event.RIGID))
-            if slope < F32(th.s_instab):
+            if slope < self.F(th.s_instab):
                 ev.append((tick, Event.UNSTABLE))
                 self._enter(State.HALTED_UNSTABLE, tick)
-                return F32(0.0)
-        if not self.rigid_seen and self.est.rigid != 0 and t - self.est.t_dc >= F32(th.rigid_eval_tension):
+                return self.F(0.0)
+        if not self.rigid_seen and self.est.rigid != 0 and t - self.est.t_dc >= self.F(th.rigid_eval_tension):
             self.est.rigid = 0
             ev.append((tick, Event.SOFT))
             if th.halt_on_soft:
                 self._enter(State.HALTED_SOFT, tick)
-                return F32(0.0)
-        if t >= F32(th.target_tension):
+                return self.F(0.0)
+        if t >= self.F(th.target_tension):
             ev.append((tick, Event.TARGET_REACHED))
             self._enter(State.HOLD, tick)
-            return F32(0.0)
-        return F32(th.duty_close)
+            return self.F(0.0)
+        return self.F(th.duty_close)
 
     def _watch_disturbance(self, t, tick, ev) -> None:
         th = self.th
@@ -429,11 +439,11 @@ class FingerStateMachine:
             return
         base = self.est.hold_baseline
         sign = 0
-        if t < base * F32(th.support_lost_fraction):
+        if t < base * self.F(th.support_lost_fraction):
             sign = -2
-        elif t > base + F32(th.dist_extension):
+        elif t > base + self.F(th.dist_extension):
             sign = 1
-        elif t < base - F32(th.dist_flexion):
+        elif t < base - self.F(th.dist_flexion):
             sign = -1
         if sign != 0 and sign == self.dist_sign:
             self.dist_count += 1
