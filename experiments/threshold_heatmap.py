@@ -91,7 +91,11 @@ def main() -> Dict[str, Any]:
     abs_mean = {k: (np.nanmean(np.abs(mcp[k]), axis=2), np.nanmean(np.abs(pip[k]), axis=2)) for k in mcp}
     # the best / worst threshold cell by the mean |error| over every condition and both joints
     overall = np.nanmean(np.stack([m for pair in abs_mean.values() for m in pair]), axis=0)
-    best = np.unravel_index(np.nanargmin(overall), overall.shape)
+    # a cell where some stream never produced an estimate (e.g. no distal crossing) is not a candidate
+    # for "best": its mean would be over the easy streams only
+    missed = sum(np.isnan(pip[k]).sum(axis=2) for k in pip)
+    candidates = np.where(missed == 0, overall, np.nan)
+    best = np.unravel_index(np.nanargmin(candidates), overall.shape)
     worst = np.unravel_index(np.nanargmax(overall), overall.shape)
     paper_cell = (int(np.argmin(np.abs(r_prox - 0.4))), int(np.argmin(np.abs(r_dist - 1.0))))
     s_load_summary = {}
@@ -107,6 +111,7 @@ def main() -> Dict[str, Any]:
         "mean_abs_error_deg": {f"{g}/{s}": {"mcp": abs_mean[(g, s)][0], "pip": abs_mean[(g, s)][1]}
                                for g, s in abs_mean},
         "overall_mean_abs_error_deg": overall,
+        "missed_estimates_per_cell": missed,
         "best_cell": {"r_prox_N": r_prox[best[0]], "r_dist_N": r_dist[best[1]], "mean_abs_error_deg": overall[best]},
         "worst_cell": {"r_prox_N": r_prox[worst[0]], "r_dist_N": r_dist[worst[1]],
                        "mean_abs_error_deg": overall[worst]},
@@ -141,7 +146,9 @@ def main() -> Dict[str, Any]:
              f"{summary['best_cell']['mean_abs_error_deg']:.2f} deg",
              f"- worst cell: R_prox {summary['worst_cell']['r_prox_N']} N, R_dist {summary['worst_cell']['r_dist_N']} N: "
              f"{summary['worst_cell']['mean_abs_error_deg']:.2f} deg",
-             f"- paper's cell (0.4 / 1.0 N): {summary['paper_cell']['mean_abs_error_deg']:.2f} deg", "",
+             f"- paper's cell (0.4 / 1.0 N): {summary['paper_cell']['mean_abs_error_deg']:.2f} deg",
+             f"- cells where some stream gave no estimate (excluded from 'best'): {int((missed > 0).sum())}; "
+             "blank in the heatmaps", "",
              "## S_load sweep (R_prox 0.4 N, R_dist 1.0 N): PIP error [deg] / grasp type correct", "",
              "| condition | " + " | ".join(f"{s / 1000:.1f} N/mm" for s in S_LOAD) + " |",
              "|---|" + "---|" * len(S_LOAD)]

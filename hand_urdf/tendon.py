@@ -66,16 +66,24 @@ def _pip_form(q: Angle, q0: float, bushing: Vec2, knot: Vec2, r: float) -> Tuple
     return path0 - path, -dpath
 
 
+def _finger_pip(q2: Angle, finger: FingerParams) -> Tuple[Angle, Angle]:
+    rt = finger.routing
+    return _pip_form(q2, finger.initial_angle, rt.pip_bushing, rt.pip_knot, rt.bushing_radius)
+
+
+def _thumb_ip(q: Angle, thumb: ThumbParams) -> Tuple[Angle, Angle]:
+    rt = thumb.routing
+    return _pip_form(q, thumb.initial_angle, rt.ip_bushing, rt.ip_knot, rt.bushing_radius)
+
+
 def l_pip(q2: Angle, finger: FingerParams) -> Angle:
     """PIP tendon length displacement [m] at absolute PIP angle q2 [rad] (eq. (5))."""
-    rt = finger.routing
-    return _pip_form(q2, finger.initial_angle, rt.pip_bushing, rt.pip_knot, rt.bushing_radius)[0]
+    return _finger_pip(q2, finger)[0]
 
 
 def pip_moment_arm(q2: Angle, finger: FingerParams) -> Angle:
     """dl_pip/dq2 [m/rad]."""
-    rt = finger.routing
-    return _pip_form(q2, finger.initial_angle, rt.pip_bushing, rt.pip_knot, rt.bushing_radius)[1]
+    return _finger_pip(q2, finger)[1]
 
 
 def _mcp_centres(q: Angle, rt: FingerRouting):
@@ -142,21 +150,18 @@ def tendon_length(q1: Angle, q2: Angle, finger: FingerParams) -> Angle:
 def tendon_length_and_moment_arms(q1: float, q2: float, finger: FingerParams) -> Tuple[float, float, float]:
     """(l, dl/dq1, dl/dq2) in one call: the simulator's per-tick tendon evaluation."""
     lm, mm = _mcp_form(q1, finger)
-    lp, mp = _pip_form(q2, finger.initial_angle, finger.routing.pip_bushing, finger.routing.pip_knot,
-                       finger.routing.bushing_radius)
+    lp, mp = _finger_pip(q2, finger)
     return lm + lp, mm, mp
 
 
 def l_thumb_ip(q: Angle, thumb: ThumbParams) -> Angle:
     """Thumb IP tendon length displacement [m] (eq. (5) form; the CMC passage is decoupled)."""
-    rt = thumb.routing
-    return _pip_form(q, thumb.initial_angle, rt.ip_bushing, rt.ip_knot, rt.bushing_radius)[0]
+    return _thumb_ip(q, thumb)[0]
 
 
 def thumb_ip_moment_arm(q: Angle, thumb: ThumbParams) -> Angle:
     """dl_ip/dq [m/rad] of the thumb."""
-    rt = thumb.routing
-    return _pip_form(q, thumb.initial_angle, rt.ip_bushing, rt.ip_knot, rt.bushing_radius)[1]
+    return _thumb_ip(q, thumb)[1]
 
 
 def check_routing(finger: FingerParams, samples: int = 200) -> None:
