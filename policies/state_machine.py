@@ -322,7 +322,8 @@ class FingerStateMachine:
         self.phase_tick = tick
         if state in (State.FREE_FLEXION, State.DISTAL_SEARCH, State.LOADING):
             self.n = 0
-        if state == State.HOLD:
+        if state in (State.HOLD, State.HALTED_SOFT):
+            # both states watch for disturbances: each starts with a fresh baseline and counter
             self.dist_count = 0
             self.dist_sign = 0
             self.est.hold_baseline = self.F(np.nan)

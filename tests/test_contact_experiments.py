@@ -1,0 +1,257 @@
+"""The contact experiments (Table III, Fig. 10, Fig. 13a) in ``--quick`` mode, against the paper's targets.
+
+Each experiment runs once per test session, in a subprocess, into a temporary output folder and profile
+cache shared by the xdist workers (a file lock makes the first worker that needs it run it; the others
+read its files). Targets that the simulation does not meet yet are kept unchanged and marked
+``xfail(strict=True)`` with the measured value.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any, Dict
+
+import numpy as np
+import pytest
+
+from experiments._common import PAPER
+from policies.finger_model import CACHE_ENV
+
+ROOT = Path(__file__).resolve().parents[1]
+GRASPS = ("adaptive", "distal_only")
+STIFFNESSES = ("rigid", "soft12", "soft6", "soft3")
+FILES = {"contact_table": ("contact_profiles.png",),
+         "threshold_heatmap": ("heatmap_adaptive.png", "heatmap_distal_only.png"),
+         "disturbance": ("disturbance.png",)}
+MCP_MAX_DEG, PIP_MAX_DEG, K_REL_REL = 3.0, 7.6, 0.15  # the issue's targets
+
+
+@pytest.fixture(scope="session", autouse=True)
+def profile_cache(tmp_path_factory):
+    """Profiles of this module (in-process ones too) go to a temporary cache, never ~/.cache."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv(CACHE_ENV, str(tmp_path_factory.mktemp("contact_exp_profile_cache")))
+    yield
+    mp.undo()
+
+
+def shared_root(tmp_path_factory, worker_id: str) -> Path:
+    base = tmp_path_factory.getbasetemp()
+    root = (base.parent if worker_id != "master" else base) / "contact_experiments"
+    root.mkdir(parents=True, exist_ok=True)
+    return root
+
+
+def run_once(name: str, root: Path) -> Dict[str, Any]:
+    """Run ``experiments.<name> --quick`` once per session (whichever worker comes first)."""
+    with open(root / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        record = root / f"{name}.run.json"
+        if not record.exists():
+            env = dict(os.environ, MPLBACKEND="Agg")
+            env[CACHE_ENV] = str(root / "profile_cache")
+            proc = subprocess.run([sys.executable, "-m", f"experiments.{name}", "--quick", "--out", str(root)],
+                                  cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
+            record.write_text(json.dumps({"returncode": proc.returncode, "stderr": proc.stderr[-3000:]}))
+        return json.loads(record.read_text())
+
+
+def experiment(name: str, tmp_path_factory, worker_id: str) -> Dict[str, Any]:
+    root = shared_root(tmp_path_factory, worker_id)
+    run = run_once(name, root)
+    assert run["returncode"] == 0, run["stderr"]
+    d = root / name
+    return {"dir": d, "summary": json.loads((d / "summary.json").read_text())}
+
+
+@pytest.fixture(scope="module")
+def contact_table(tmp_path_factory, worker_id):
+    return experiment("contact_table", tmp_path_factory, worker_id)
+
+
+@pytest.fixture(scope="module")
+def threshold_heatmap(tmp_path_factory, worker_id):
+    return experiment("threshold_heatmap", tmp_path_factory, worker_id)
+
+
+@pytest.fixture(scope="module")
+def disturbance(tmp_path_factory, worker_id):
+    return experiment("disturbance", tmp_path_factory, worker_id)
+
+
+@pytest.mark.parametrize("name", sorted(FILES))
+def test_experiment_runs_in_quick_mode_and_writes_summary_report_and_figures(name, request):
+    exp = request.getfixturevalue(name)
+    for f in ("summary.json", "report.md", *FILES[name]):
+        path = exp["dir"] / f
+        assert path.is_file() and path.stat().st_size > 0, f
+    for f in FILES[name]:
+        assert (exp["dir"] / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", f
+    s = exp["summary"]
+    assert s["experiment"] == name and s["quick"] is True
+
+
+# ----------------------------------------------------------------------------- Table III
+def entry(exp, grasp: str, stiffness: str) -> Dict[str, Any]:
+    return exp["summary"]["table"][grasp][stiffness]
+
+
+def test_contact_table_runs_two_repetitions_per_condition_to_40N(contact_table):
+    s = contact_table["summary"]
+    assert s["repetitions"] == 2 and s["thresholds"]["target_tension"] == 40.0
+    assert s["thresholds"]["halt_on_soft"] is False
+    assert all(entry(contact_table, g, st)["n"] == 2 for g in GRASPS for st in STIFFNESSES)
+
+
+@pytest.mark.parametrize("grasp", GRASPS)
+def test_relative_stiffness_orders_rigid_above_soft12_above_soft6_above_soft3(grasp, contact_table):
+    k = [entry(contact_table, grasp, st)["k_rel"] for st in STIFFNESSES]
+    assert k[0] > k[1] > k[2] > k[3], dict(zip(STIFFNESSES, k))
+
+
+@pytest.mark.parametrize("grasp", GRASPS)
+@pytest.mark.parametrize("stiffness", STIFFNESSES)
+def test_grasp_type_is_detected_in_every_episode(grasp, stiffness, contact_table):
+    e = entry(contact_table, grasp, stiffness)
+    assert e["grasp_type_correct"] == 1.0
+    rows = [r for r in contact_table["summary"]["episodes"] if r["grasp"] == grasp and r["stiffness"] == stiffness]
+    assert len(rows) == 2 and all(r["detected_grasp"] == grasp for r in rows)
+
+
+def _hold_case(grasp, stiffness):
+    if (grasp, stiffness) == ("adaptive", "soft3"):
+        return pytest.param(grasp, stiffness, marks=pytest.mark.xfail(strict=True, reason=(
+            "adaptive soft3 seed 1: PROXIMAL_CONTACT at tick 342, then no DISTAL_CONTACT: the machine stays in "
+            "DISTAL_SEARCH to the 4000-tick episode end (no PIP estimate; the table's PIP err is seed 0 alone)")))
+    return pytest.param(grasp, stiffness)
+
+
+@pytest.mark.parametrize("grasp,stiffness", [_hold_case(g, s) for g in GRASPS for s in STIFFNESSES])
+def test_every_episode_detects_the_distal_contact_and_holds_at_40N(grasp, stiffness, contact_table):
+    rows = [r for r in contact_table["summary"]["episodes"] if r["grasp"] == grasp and r["stiffness"] == stiffness]
+    assert len(rows) == 2
+    for r in rows:
+        names = [e for _, e in r["events"]]
+        assert "DISTAL_CONTACT" in names and names[-1] == "TARGET_REACHED" and r["final_state"] == "HOLD", r["events"]
+        assert ("PROXIMAL_CONTACT" in names) is (grasp == "adaptive")
+
+
+def _k_rel_case(grasp, stiffness):
+    if (grasp, stiffness) == ("distal_only", "soft3"):
+        return pytest.param(grasp, stiffness, marks=pytest.mark.xfail(strict=True, reason=(
+            "distal-only soft3 k_rel measured 4.05 N/mm vs the paper's 2.45 (+65 %): the 3 % infill object "
+            "under the distal-only fingertip load stays nearly as stiff as the rigid one (4.42)")))
+    return pytest.param(grasp, stiffness)
+
+
+@pytest.mark.parametrize("grasp,stiffness", [_k_rel_case(g, s) for g in GRASPS for s in STIFFNESSES])
+def test_relative_stiffness_within_15pct_of_the_paper(grasp, stiffness, contact_table):
+    """Measured (quick): adaptive 3.78/3.39/2.83/2.52, distal-only 4.42/4.34/4.19/4.05 N/mm."""
+    k = entry(contact_table, grasp, stiffness)["k_rel"]
+    paper = PAPER["table_III"][grasp][stiffness]["k_rel"]
+    assert abs(k / paper - 1.0) <= K_REL_REL, (k, paper)
+
+
+ADAPTIVE_SOFT3_REASON = ("adaptive soft3 measured MCP err -3.89 deg (est 45.06, act 48.95) and PIP err +9.64 deg "
+                         "(est 57.27, act 46.79): the soft object keeps deforming between the proximal and the "
+                         "distal contact")
+
+
+def _angle_case(grasp, stiffness):
+    if (grasp, stiffness) == ("adaptive", "soft3"):
+        return pytest.param(grasp, stiffness, marks=pytest.mark.xfail(strict=True, reason=ADAPTIVE_SOFT3_REASON))
+    return pytest.param(grasp, stiffness)
+
+
+@pytest.mark.parametrize("grasp,stiffness", [_angle_case(g, s) for g in GRASPS for s in STIFFNESSES])
+def test_contact_angle_errors_within_3deg_mcp_and_7_6deg_pip(grasp, stiffness, contact_table):
+    """Measured MCP/PIP err [deg]: adaptive -0.86/1.49, -1.66/2.71, -2.79/5.69, -3.89/9.64; distal-only
+    -1.04/-0.03, -0.95/-0.01, -0.89/-0.01, -0.85/-0.01."""
+    e = entry(contact_table, grasp, stiffness)
+    assert e["mcp_err"] is not None and e["pip_err"] is not None
+    assert abs(e["mcp_err"]) <= MCP_MAX_DEG and abs(e["pip_err"]) <= PIP_MAX_DEG, (e["mcp_err"], e["pip_err"])
+
+
+def test_distal_only_rigid_angle_errors_within_3deg_and_7_6deg(contact_table):
+    e = entry(contact_table, "distal_only", "rigid")
+    assert abs(e["mcp_err"]) <= MCP_MAX_DEG and abs(e["pip_err"]) <= PIP_MAX_DEG
+    # distal-only: the PIP has not left its initial angle (15 deg), estimated from the free reference
+    assert e["pip_est"] == pytest.approx(15.0, abs=0.5) and e["pip_act"] == pytest.approx(15.0, abs=0.5)
+
+
+def test_rigid_objects_classify_rigid_and_adaptive_soft_objects_soft(contact_table):
+    for g in GRASPS:
+        assert entry(contact_table, g, "rigid")["classified_rigid"] == 1.0
+    for st in ("soft12", "soft6", "soft3"):
+        assert entry(contact_table, "adaptive", st)["classified_rigid"] == 0.0
+
+
+@pytest.mark.xfail(strict=True, reason="mean |angle error| over the 8 conditions and both joints measured "
+                                       "2.03 deg (MCP 1.62, PIP 2.45), above 2 deg (adaptive soft6/soft3 PIP)")
+def test_mean_abs_angle_error_over_conditions_within_2deg(contact_table):
+    errs = [abs(entry(contact_table, g, st)[j]) for g in GRASPS for st in STIFFNESSES for j in ("mcp_err", "pip_err")]
+    assert len(errs) == 16
+    assert float(np.mean(errs)) <= 2.0, float(np.mean(errs))
+
+
+def test_contact_table_checks_agree_with_its_table(contact_table):
+    chk = contact_table["summary"]["checks"]
+    assert chk["k_rel_ordered_rigid_gt_12_gt_6_gt_3"] == {"adaptive": True, "distal_only": True}
+    ok = chk["k_rel_within_15pct_of_paper"]
+    for g in GRASPS:
+        for st in STIFFNESSES:
+            e = entry(contact_table, g, st)
+            assert ok[f"{g}/{st}"] is (abs(e["k_rel"] / e["paper"]["k_rel"] - 1.0) <= K_REL_REL)
+
+
+# ----------------------------------------------------------------------------- Fig. 13a
+def test_disturbances_are_detected_with_the_right_direction(disturbance):
+    s = disturbance["summary"]
+    assert s["trials_disturbed"] == 12 and s["trials_undisturbed"] == 4
+    assert s["detection_with_right_direction_rate"] >= 0.95
+    assert all(v >= 0.95 for v in s["by_direction"].values()) and set(s["by_direction"]) == {"extension", "flexion"}
+
+
+def test_disturbance_detection_raises_no_false_alarms(disturbance):
+    s = disturbance["summary"]
+    assert s["false_alarm_rate_undisturbed"] == 0.0
+    assert s["false_alarms_before_onset"] == 0
+    assert all(not r["events"] for r in s["trials"] if r["direction"] == "none")
+
+
+def test_disturbance_latency_is_within_the_detection_window(disturbance):
+    """Detections count within 300 ticks of the onset; the 10-tick persistence is the least latency."""
+    lat = disturbance["summary"]["latency_ms"]
+    assert 0 <= lat["median"] <= lat["max"] <= 300
+
+
+# ----------------------------------------------------------------------------- Fig. 10
+def test_paper_threshold_cell_beats_the_worst_cell(threshold_heatmap):
+    s = threshold_heatmap["summary"]
+    assert s["r_prox_N"] == [0.1, 0.4, 0.7] and s["r_dist_N"] == [0.7, 1.0, 1.3]
+    assert s["paper_cell"]["r_prox_N"] == 0.4 and s["paper_cell"]["r_dist_N"] == 1.0
+    assert s["paper_cell"]["mean_abs_error_deg"] < s["worst_cell"]["mean_abs_error_deg"]
+    grid = np.array(s["overall_mean_abs_error_deg"], dtype=float)
+    assert s["worst_cell"]["mean_abs_error_deg"] == pytest.approx(np.nanmax(grid), abs=1e-5)
+
+
+def test_r_prox_0_1_is_worse_than_r_prox_0_4_for_every_r_dist(threshold_heatmap):
+    """0.1 N sits within the ADC noise of the RMSE: contacts trigger early (measured ~31 deg vs ~2 deg)."""
+    grid = np.array(threshold_heatmap["summary"]["overall_mean_abs_error_deg"], dtype=float)
+    assert np.all(grid[0] > grid[1]), grid
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "the paper finds S_load 1-3 N/mm does not change the results; measured: at S_load 1.0 and 1.5 N/mm every "
+    "adaptive grasp is typed distal-only (grasp type 0 %, PIP error changes by 41-42 deg), because the global "
+    "slope 75 ms after a proximal contact is 1.5-2 N/mm (the SEA stretches alone until the PIP breaks away)"))
+def test_s_load_between_1_and_3_N_per_mm_keeps_the_grasp_type(threshold_heatmap):
+    sweep = threshold_heatmap["summary"]["s_load_sweep_N_per_mm"]
+    bad = {(k, sl): c["grasp_type_correct"] for k, v in sweep.items() for sl, c in v.items()
+           if c["grasp_type_correct"] < 1.0}
+    assert not bad, bad
