@@ -16,4 +16,12 @@ setup(
     packages=["hand_urdf", "envs", "policies", "firmware_port", "experiments"],
     package_data={"hand_urdf": ["urdf/*.urdf"], "experiments": ["paper_figures.json"]},
     install_requires=REQUIREMENTS,
+    # firmware_port: the C core as a static library built with the firmware's strict flags (float32
+    # rounding as numpy: -ffp-contract=off, no fast-math), wrapped by cffi's API-mode glue (_build_ffi.py)
+    libraries=[("psfcore", {"sources": ["firmware_port/src/psf_finger.c", "firmware_port/src/psf_hand.c",
+                                        "firmware_port/src/psf_tables.c"],
+                            "include_dirs": ["firmware_port/include"],
+                            "cflags": ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion",
+                                       "-Wconversion", "-ffp-contract=off", "-fno-fast-math", "-fno-math-errno"]})],
+    cffi_modules=["firmware_port/_build_ffi.py:ffibuilder"],
 )

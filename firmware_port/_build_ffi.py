@@ -1,0 +1,70 @@
+"""cffi (API mode) build of ``firmware_port._psf``: the C core as a host extension for the parity tests
+and the software-in-the-loop harness. setup.py compiles the core itself into the static library
+``psfcore`` with the strict firmware flags (-Werror, -Wconversion, -ffp-contract=off, ...); this module
+only compiles cffi's glue, which those warnings would reject, and links the library.
+"""
+
+from pathlib import Path
+
+from cffi import FFI
+
+HERE = Path(__file__).resolve().parent
+
+CDEF = r"""
+typedef enum { PSF_IDLE = 0, PSF_FREE_FLEXION = 1, PSF_CONTACT_CHECK = 2, PSF_DISTAL_SEARCH = 3, PSF_LOADING = 4,
+    PSF_HOLD = 5, PSF_HALTED_SOFT = 6, PSF_HALTED_UNSTABLE = 7, PSF_PAUSED = 8, PSF_FAULT = 9, PSF_PRELOAD = 10,
+    PSF_RELEASE = 11 } psf_state_t;
+typedef enum { PSF_EV_NONE = 0, ... } psf_event_t;
+typedef enum { PSF_CMD_NONE = 0, PSF_CMD_START = 1, PSF_CMD_PRELOAD = 2, PSF_CMD_OPEN = 3,
+    PSF_CMD_STOP = 4 } psf_command_t;
+#define PSF_RING ...
+#define PSF_RING_R ...
+#define PSF_MAX_EVENTS ...
+#define PSF_PIP_ORDER ...
+#define PSF_N_FINGERS ...
+typedef struct { float x0; float dx; int32_t n; const float *v; } psf_utable_t;
+typedef struct { psf_utable_t t_free; psf_utable_t q1_free; psf_utable_t q2_free; psf_utable_t t_locked;
+    psf_utable_t x_locked; float pip_inverse[6]; float pip_inverse_l_max; float k_t; float initial_angle; }
+    psf_tables_t;
+typedef struct { int32_t window; int32_t type_delay; float r_prox; float r_dist; float s_load; float s_rigid;
+    float s_instab; int32_t slope_window; float slope_min_dx; float rigid_eval_tension; float target_tension;
+    bool halt_on_soft; float blank_excursion; float duty_close; float duty_preload; float duty_open;
+    int32_t hold_settle; float dist_extension; float dist_flexion; float support_lost_fraction;
+    int32_t dist_persist; int32_t adc_min_valid; int32_t adc_max_valid; int32_t max_counts_per_tick; }
+    psf_thresholds_t;
+typedef struct { float x_pc; float t_pc; float x_dc; float t_dc; float q1; float q2; float k_rel;
+    float max_local_slope; int32_t grasp; int32_t rigid; float hold_baseline; float rmse; float local_slope;
+    float global_slope; } psf_est_t;
+typedef struct { int32_t tick; psf_event_t event; } psf_evrec_t;
+typedef struct { float duty; psf_state_t state; uint32_t n_events; psf_evrec_t events[...]; ...; } psf_tick_out_t;
+typedef struct { psf_state_t state; psf_est_t est; int32_t n; int32_t head; ...; } psf_finger_t;
+typedef struct { const psf_tables_t *tab[5]; const psf_thresholds_t *th; float cal_slope[5];
+    float cal_intercept[5]; float metres_per_count; float cmc_gain; float cmc_max_duty; } psf_hand_config_t;
+typedef struct { int32_t tick; int32_t code[5]; int32_t counts[5]; psf_command_t command[5]; int32_t cmc_counts;
+    int32_t cmc_target; bool cmc_enable; } psf_hand_in_t;
+typedef struct { psf_tick_out_t finger[5]; bool pause[5]; psf_est_t est[5]; float cmc_duty; } psf_hand_out_t;
+typedef struct { psf_finger_t finger[5]; bool active[5]; bool contacted[5]; int32_t first; bool released; ...; }
+    psf_hand_t;
+
+void psf_thresholds_default(psf_thresholds_t *th);
+int psf_finger_init(psf_finger_t *f, const psf_tables_t *tab, const psf_thresholds_t *th, float cal_slope,
+                    float cal_intercept, float metres_per_count);
+void psf_finger_reset(psf_finger_t *f);
+void psf_finger_set_preload(psf_finger_t *f, float tension);
+void psf_finger_step(psf_finger_t *f, int32_t code, int32_t counts, int32_t tick, psf_command_t command,
+                     bool pause, psf_tick_out_t *out);
+float psf_utable_lookup(const psf_utable_t *tab, float x);
+float psf_pip_inverse(const psf_tables_t *tab, float length);
+int psf_hand_init(psf_hand_t *h, const psf_hand_config_t *cfg);
+void psf_hand_step(psf_hand_t *h, const psf_hand_in_t *in, psf_hand_out_t *out);
+bool psf_hand_pause_for(const psf_hand_t *h, int32_t i);
+const psf_tables_t *psf_tables_default(void);
+"""
+
+ffibuilder = FFI()
+ffibuilder.cdef(CDEF)
+ffibuilder.set_source("firmware_port._psf", '#include "psf_fw.h"', include_dirs=[str(HERE / "include")],
+                      libraries=["psfcore"])
+
+if __name__ == "__main__":
+    ffibuilder.compile(verbose=True)

@@ -1,0 +1,48 @@
+/* Teensy 4.1 wiring of the hand core: compiled in the target build (make target), never run on the host.
+ * The hand's state is a function-local static so that the linker places it in .bss, where the RAM
+ * budget sees it; the core itself holds no state outside the psf_hand_t it is given. */
+#include "psf_fw.h"
+#include "psf_hal.h"
+
+static const psf_thresholds_t THRESHOLDS = PSF_THRESHOLDS_DEFAULTS;
+
+int main(void)
+{
+    static psf_hand_t hand;
+    static psf_hand_out_t out;
+    psf_hand_config_t cfg;
+    psf_hand_in_t in;
+    uint32_t ch;
+    int32_t target = 0;
+
+    for (ch = 0u; ch < (uint32_t)PSF_N_FINGERS; ++ch) {
+        cfg.tab[ch] = psf_tables_default(); /* one table set for every channel for now */
+        psf_hal_calibration(ch, &cfg.cal_slope[ch], &cfg.cal_intercept[ch]);
+    }
+    cfg.th = &THRESHOLDS;
+    cfg.metres_per_count = psf_hal_metres_per_count();
+    cfg.cmc_gain = 0.01f;
+    cfg.cmc_max_duty = 1.0f;
+    if (psf_hand_init(&hand, &cfg) != 0) {
+        for (;;) {
+            /* thresholds do not fit the buffers: never drive a motor */
+        }
+    }
+    for (;;) {
+        in.tick = psf_hal_wait_tick();
+        for (ch = 0u; ch < (uint32_t)PSF_N_FINGERS; ++ch) {
+            in.code[ch] = psf_hal_read_adc(ch);
+            in.counts[ch] = psf_hal_read_encoder(ch);
+            in.command[ch] = psf_hal_host_command(ch);
+        }
+        in.cmc_counts = psf_hal_read_encoder(PSF_HAL_CMC_CHANNEL);
+        in.cmc_enable = psf_hal_cmc_target(&target);
+        in.cmc_target = target;
+        psf_hand_step(&hand, &in, &out);
+        for (ch = 0u; ch < (uint32_t)PSF_N_FINGERS; ++ch) {
+            psf_hal_write_pwm(ch, out.finger[ch].duty);
+        }
+        psf_hal_write_pwm(PSF_HAL_CMC_CHANNEL, out.cmc_duty);
+        psf_hal_report(in.tick, &out);
+    }
+}

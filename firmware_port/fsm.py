@@ -1,0 +1,167 @@
+"""Python face of the C core (``firmware_port._psf``), interchangeable with the golden models:
+:class:`FirmwareFingerStateMachine` for :class:`policies.state_machine.FingerStateMachine` and
+:class:`FirmwareHandCoordinator` for :class:`policies.coordinator.HandCoordinator`.
+
+The tables the C code looks up are the ``FingerTables`` passed in (copied into C arrays), so a parity
+test compares the two implementations on identical data; the compiled-in header tables
+(``psf_tables_default``) are checked against ``build_tables()`` separately.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+from typing import List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from policies.coordinator import N, HandOutput
+from policies.reference_tables import FingerTables, UniformTable
+from policies.state_machine import Command, Estimates, Event, State, Thresholds, TickOutput
+
+from ._psf import ffi, lib
+
+F32 = np.float32
+TABLE_NAMES = ("t_free", "q1_free", "q2_free", "t_locked", "x_locked")
+EST_FIELDS = tuple(f.name for f in fields(Estimates))
+INT_EST = ("grasp", "rigid")
+
+
+def c_thresholds(th: Thresholds):
+    """A psf_thresholds_t with the dataclass's values (floats rounded to float32 as the golden model does)."""
+    c = ffi.new("psf_thresholds_t *")
+    for f in fields(Thresholds):
+        v = getattr(th, f.name)
+        if isinstance(v, bool):
+            setattr(c, f.name, v)
+        elif isinstance(v, int):
+            setattr(c, f.name, v)
+        else:
+            setattr(c, f.name, float(F32(v)))
+    return c
+
+
+class CTables:
+    """psf_tables_t built from FingerTables; owns the C arrays (keep it alive as long as the finger)."""
+
+    def __init__(self, tables: FingerTables) -> None:
+        self.ptr = ffi.new("psf_tables_t *")
+        self._keep = []
+        for name in TABLE_NAMES:
+            t: UniformTable = getattr(tables, name)
+            vals = np.ascontiguousarray(t.values, dtype=np.float32)
+            arr = ffi.new("float[]", vals.size)
+            ffi.memmove(arr, vals.tobytes(), vals.nbytes)
+            self._keep.append(arr)
+            ct = getattr(self.ptr, name)
+            ct.x0, ct.dx, ct.n, ct.v = float(F32(t.x0)), float(F32(t.dx)), int(vals.size), arr
+        if len(tables.pip_inverse) != lib.PSF_PIP_ORDER + 1:
+            raise ValueError("the C port holds a 5th-order PIP inverse")
+        for k, cf in enumerate(tables.pip_inverse):
+            self.ptr.pip_inverse[k] = float(F32(cf))
+        self.ptr.pip_inverse_l_max = float(F32(tables.pip_inverse_l_max))
+        self.ptr.k_t = float(F32(tables.k_t))
+        self.ptr.initial_angle = float(F32(tables.initial_angle))
+
+
+def estimates_from_c(c) -> Estimates:
+    e = Estimates()
+    for name in EST_FIELDS:
+        v = getattr(c, name)
+        setattr(e, name, int(v) if name in INT_EST else F32(v))
+    return e
+
+
+def _events(o) -> List[Tuple[int, Event]]:
+    return [(int(o.events[k].tick), Event(int(o.events[k].event))) for k in range(o.n_events)]
+
+
+class FirmwareFingerStateMachine:
+    """The C ``psf_finger_step`` behind :class:`FingerStateMachine`'s interface."""
+
+    def __init__(self, tables: FingerTables, calibration_slope: float, calibration_intercept: float,
+                 metres_per_count: float, thresholds: Thresholds = Thresholds(), dtype=np.float32) -> None:
+        if np.dtype(dtype) != np.float32:
+            raise ValueError("the firmware computes in float32 only")
+        self.th = thresholds
+        self._tab = CTables(tables)
+        self._th = c_thresholds(thresholds)
+        self._f = ffi.new("psf_finger_t *")
+        self._out = ffi.new("psf_tick_out_t *")
+        rc = lib.psf_finger_init(self._f, self._tab.ptr, self._th, float(F32(calibration_slope)),
+                                 float(F32(calibration_intercept)), float(F32(metres_per_count)))
+        if rc != 0:
+            raise ValueError("thresholds do not fit the firmware's fixed buffers (window <= 64, slope_window < 128)")
+
+    def reset(self) -> None:
+        lib.psf_finger_reset(self._f)
+
+    def set_preload(self, tension: float) -> None:
+        lib.psf_finger_set_preload(self._f, float(F32(tension)))
+
+    @property
+    def state(self) -> State:
+        return State(int(self._f.state))
+
+    @property
+    def est(self) -> Estimates:
+        return estimates_from_c(self._f.est)
+
+    def step(self, code: int, counts: int, tick: int, command: Command = Command.NONE,
+             pause: bool = False) -> TickOutput:
+        lib.psf_finger_step(self._f, int(code), int(counts), int(tick), int(command), bool(pause), self._out)
+        o = self._out
+        return TickOutput(F32(o.duty), State(int(o.state)), _events(o))
+
+
+class FirmwareHandCoordinator:
+    """The C ``psf_hand_step`` behind :class:`policies.coordinator.HandCoordinator`'s interface."""
+
+    def __init__(self, tables: FingerTables | Sequence[FingerTables], calibrations: Sequence[Tuple[float, float]],
+                 metres_per_count: float, thresholds: Thresholds = Thresholds(), cmc_gain: float = 0.01,
+                 cmc_max_duty: float = 1.0) -> None:
+        tabs = list(tables) if isinstance(tables, (list, tuple)) else [tables] * N
+        if len(tabs) != N or len(calibrations) != N:
+            raise ValueError(f"the hand has {N} PSF channels")
+        self._tabs = [CTables(t) for t in tabs]
+        self._th = c_thresholds(thresholds)
+        self._cfg = ffi.new("psf_hand_config_t *")
+        for i in range(N):
+            self._cfg.tab[i] = self._tabs[i].ptr
+            self._cfg.cal_slope[i] = float(F32(calibrations[i][0]))
+            self._cfg.cal_intercept[i] = float(F32(calibrations[i][1]))
+        self._cfg.th = self._th
+        self._cfg.metres_per_count = float(F32(metres_per_count))
+        self._cfg.cmc_gain = float(F32(cmc_gain))
+        self._cfg.cmc_max_duty = float(F32(cmc_max_duty))
+        self._h = ffi.new("psf_hand_t *")
+        self._in = ffi.new("psf_hand_in_t *")
+        self._out = ffi.new("psf_hand_out_t *")
+        if lib.psf_hand_init(self._h, self._cfg) != 0:
+            raise ValueError("thresholds do not fit the firmware's fixed buffers")
+
+    @property
+    def first(self) -> int:
+        return int(self._h.first)
+
+    def states(self) -> List[State]:
+        return [State(int(self._h.finger[i].state)) for i in range(N)]
+
+    def estimates(self, i: int) -> Estimates:
+        return estimates_from_c(self._h.finger[i].est)
+
+    def step(self, codes: Sequence[int], counts: Sequence[int], tick: int,
+             commands: Optional[Sequence[Command]] = None, cmc_counts: int = 0, cmc_target: int = 0,
+             cmc_enable: bool = False) -> HandOutput:
+        inp = self._in
+        inp.tick = int(tick)
+        for i in range(N):
+            inp.code[i] = int(codes[i])
+            inp.counts[i] = int(counts[i])
+            inp.command[i] = int(commands[i]) if commands is not None else 0
+        inp.cmc_counts, inp.cmc_target, inp.cmc_enable = int(cmc_counts), int(cmc_target), bool(cmc_enable)
+        lib.psf_hand_step(self._h, inp, self._out)
+        o = self._out
+        outs = [TickOutput(F32(o.finger[i].duty), State(int(o.finger[i].state)), _events(o.finger[i]))
+                for i in range(N)]
+        return HandOutput(outs, [bool(o.pause[i]) for i in range(N)], F32(o.cmc_duty),
+                          [(i, t, e) for i, oo in enumerate(outs) for t, e in oo.events])

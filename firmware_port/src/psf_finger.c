@@ -1,0 +1,501 @@
+/* Per-finger state machine and estimator: a line-by-line port of policies/state_machine.py.
+ * Each float expression keeps the golden model's operation order (see psf_fw.h); comments name the
+ * Python method a block mirrors. */
+#include "psf_fw.h"
+
+#define F_NAN (__builtin_nanf(""))
+#define F_INF (__builtin_inff())
+/* n only feeds comparisons with window sizes: saturating it keeps every comparison the Python makes
+ * with its unbounded int, and avoids signed overflow in a phase that never ends. */
+#define N_SATURATE 0x40000000
+
+void psf_thresholds_default(psf_thresholds_t *th)
+{
+    /* field by field: a whole-struct copy of this size becomes a memcpy call, which the freestanding
+     * target build does not allow */
+    static const psf_thresholds_t d = PSF_THRESHOLDS_DEFAULTS;
+    th->window = d.window;
+    th->type_delay = d.type_delay;
+    th->r_prox = d.r_prox;
+    th->r_dist = d.r_dist;
+    th->s_load = d.s_load;
+    th->s_rigid = d.s_rigid;
+    th->s_instab = d.s_instab;
+    th->slope_window = d.slope_window;
+    th->slope_min_dx = d.slope_min_dx;
+    th->rigid_eval_tension = d.rigid_eval_tension;
+    th->target_tension = d.target_tension;
+    th->halt_on_soft = d.halt_on_soft;
+    th->blank_excursion = d.blank_excursion;
+    th->duty_close = d.duty_close;
+    th->duty_preload = d.duty_preload;
+    th->duty_open = d.duty_open;
+    th->hold_settle = d.hold_settle;
+    th->dist_extension = d.dist_extension;
+    th->dist_flexion = d.dist_flexion;
+    th->support_lost_fraction = d.support_lost_fraction;
+    th->dist_persist = d.dist_persist;
+    th->adc_min_valid = d.adc_min_valid;
+    th->adc_max_valid = d.adc_max_valid;
+    th->max_counts_per_tick = d.max_counts_per_tick;
+}
+
+/* UniformTable.__call__ */
+float psf_utable_lookup(const psf_utable_t *tab, float x)
+{
+    const float u = (x - tab->x0) / tab->dx;
+    const int32_t n = tab->n;
+    int32_t i;
+    float frac, a;
+    /* '!(u > 0)' is 'u <= 0' for every non-NaN u; it also keeps a NaN away from the int conversion
+     * (where Python's int() would raise; no reachable path feeds a NaN) */
+    if (!(u > 0.0f)) {
+        return tab->v[0];
+    }
+    if (u >= (float)(n - 1)) {
+        return tab->v[n - 1];
+    }
+    i = (int32_t)u; /* truncation toward zero == floor for u > 0 */
+    frac = u - (float)i;
+    a = tab->v[i];
+    return a + frac * (tab->v[i + 1] - a);
+}
+
+/* FingerStateMachine._pip_inverse: clip with Python's max/min semantics, then Horner. */
+float psf_pip_inverse(const psf_tables_t *tab, float length)
+{
+    float m = (0.0f > length) ? 0.0f : length;          /* max(length, 0): first unless second is larger */
+    float u, acc = 0.0f;
+    int k;
+    m = (tab->pip_inverse_l_max < m) ? tab->pip_inverse_l_max : m; /* min(m, l_max) */
+    u = m * 1000.0f;
+    for (k = PSF_PIP_ORDER; k >= 0; --k) {
+        acc = acc * u + tab->pip_inverse[k];
+    }
+    return acc;
+}
+
+static void fresh_estimates(psf_est_t *e)
+{
+    e->x_pc = F_NAN;
+    e->t_pc = F_NAN;
+    e->x_dc = F_NAN;
+    e->t_dc = F_NAN;
+    e->q1 = F_NAN;
+    e->q2 = F_NAN;
+    e->k_rel = F_NAN;
+    e->max_local_slope = F_NAN;
+    e->grasp = 0;
+    e->rigid = -1;
+    e->hold_baseline = F_NAN;
+    e->rmse = 0.0f;
+    e->local_slope = F_NAN;
+    e->global_slope = F_NAN;
+}
+
+void psf_finger_reset(psf_finger_t *f)
+{
+    int32_t i;
+    f->state = PSF_IDLE;
+    f->resume_state = PSF_IDLE;
+    fresh_estimates(&f->est);
+    f->n = 0;
+    f->head = -1;
+    f->last_tick = -1;
+    f->last_counts = 0;
+    f->phase_tick = 0;
+    f->crossing_tick = -1;
+    f->contact_tick = -1;
+    f->x_lock0 = 0.0f;
+    f->preload_target = 2.5f;
+    f->dist_count = 0;
+    f->dist_sign = 0;
+    f->rigid_seen = false;
+    f->t = 0.0f;
+    f->x = 0.0f;
+    for (i = 0; i < PSF_RING; ++i) {
+        f->buf_t[i] = 0.0f;
+        f->buf_x[i] = 0.0f;
+    }
+    for (i = 0; i < PSF_RING_R; ++i) {
+        f->buf_r[i] = 0.0f;
+    }
+}
+
+int psf_finger_init(psf_finger_t *f, const psf_tables_t *tab, const psf_thresholds_t *th, float cal_slope,
+                    float cal_intercept, float metres_per_count)
+{
+    if (th->window < 2 || th->window > PSF_RING_R || th->slope_window < 1 || th->slope_window >= PSF_RING) {
+        return -1;
+    }
+    f->tab = tab;
+    f->th = th;
+    f->cal_a = cal_slope;
+    f->cal_b = cal_intercept;
+    f->mpc = metres_per_count;
+    f->r_prox2 = th->r_prox * th->r_prox;
+    f->r_dist2 = th->r_dist * th->r_dist;
+    f->inv_window = 1.0f / (float)th->window;
+    psf_finger_reset(f);
+    return 0;
+}
+
+void psf_finger_set_preload(psf_finger_t *f, float tension)
+{
+    f->preload_target = tension;
+}
+
+/* ring index of the sample k ticks before the newest (_ago); head in [0, PSF_RING), k in [0, PSF_RING) */
+static uint32_t ago(const psf_finger_t *f, int32_t k)
+{
+    return (uint32_t)(f->head - k + PSF_RING) % (uint32_t)PSF_RING;
+}
+
+/* PSF_RING_R divides PSF_RING, so the residual ring shares the head: slot (head - k) mod PSF_RING_R */
+static uint32_t ago_r(const psf_finger_t *f, int32_t k)
+{
+    return (uint32_t)(f->head - k + PSF_RING) % (uint32_t)PSF_RING_R;
+}
+
+static void push(psf_finger_t *f, float t, float x, float r)
+{
+    f->head = (f->head + 1) % PSF_RING;
+    f->buf_t[f->head] = t;
+    f->buf_x[f->head] = x;
+    f->buf_r[(uint32_t)f->head % (uint32_t)PSF_RING_R] = r;
+    if (f->n < N_SATURATE) {
+        f->n += 1;
+    }
+}
+
+static void emit(psf_tick_out_t *out, int32_t tick, psf_event_t ev)
+{
+    if (out->n_events < PSF_MAX_EVENTS) {
+        out->events[out->n_events].tick = tick;
+        out->events[out->n_events].event = ev;
+        out->n_events += 1u;
+    }
+}
+
+/* _rmse2: mean square of the window's residuals minus its first one, summed oldest to newest */
+static float rmse2(const psf_finger_t *f)
+{
+    const int32_t w = f->th->window;
+    const float first = f->buf_r[ago_r(f, w - 1)];
+    float acc = 0.0f;
+    int32_t k;
+    for (k = w - 1; k >= 0; --k) {
+        const float d = f->buf_r[ago_r(f, k)] - first;
+        acc = acc + d * d;
+    }
+    return acc * f->inv_window;
+}
+
+/* _local_slope; returns false where the Python returns None */
+static bool local_slope(const psf_finger_t *f, float *slope)
+{
+    const int32_t w = f->th->slope_window;
+    uint32_t i0;
+    float dx;
+    if (f->n <= w) {
+        return false;
+    }
+    i0 = ago(f, w);
+    dx = f->x - f->buf_x[i0];
+    if (dx < f->th->slope_min_dx) {
+        return false;
+    }
+    *slope = (f->t - f->buf_t[i0]) / dx;
+    return true;
+}
+
+/* _enter */
+static void enter(psf_finger_t *f, psf_state_t s, int32_t tick)
+{
+    f->state = s;
+    f->phase_tick = tick;
+    if (s == PSF_FREE_FLEXION || s == PSF_DISTAL_SEARCH || s == PSF_LOADING) {
+        f->n = 0;
+    }
+    if (s == PSF_HOLD) {
+        f->dist_count = 0;
+        f->dist_sign = 0;
+        f->est.hold_baseline = F_NAN;
+    }
+}
+
+static void start_loading(psf_finger_t *f, int32_t tick)
+{
+    enter(f, PSF_LOADING, tick);
+    f->est.max_local_slope = -F_INF;
+}
+
+static float free_flexion(psf_finger_t *f, float t, float x, int32_t tick, psf_tick_out_t *out)
+{
+    const psf_thresholds_t *th = f->th;
+    const float r = t - psf_utable_lookup(&f->tab->t_free, x);
+    push(f, t, x, r);
+    if (x >= th->blank_excursion && f->n >= th->window) {
+        const float m2 = rmse2(f);
+        f->est.rmse = __builtin_sqrtf(m2);
+        if (m2 > f->r_prox2) {
+            uint32_t mid;
+            f->crossing_tick = tick;
+            mid = ago(f, th->window / 2);
+            f->est.x_pc = f->buf_x[mid];
+            f->est.t_pc = f->buf_t[mid];
+            f->contact_tick = tick - th->window / 2;
+            emit(out, tick, PSF_EV_CONTACT_CROSSING);
+            enter(f, PSF_CONTACT_CHECK, tick);
+        }
+    }
+    return th->duty_close;
+}
+
+static float contact_check(psf_finger_t *f, float t, float x, int32_t tick, psf_tick_out_t *out)
+{
+    const psf_thresholds_t *th = f->th;
+    float dx, slope;
+    if (tick - f->crossing_tick < th->type_delay) {
+        return th->duty_close;
+    }
+    dx = x - f->est.x_pc;
+    slope = (dx > 0.0f) ? (t - f->est.t_pc) / dx : F_INF;
+    f->est.global_slope = slope;
+    if (slope < th->s_load) {
+        emit(out, f->contact_tick, PSF_EV_PROXIMAL_CONTACT);
+        f->est.grasp = 1;
+        f->est.q1 = psf_utable_lookup(&f->tab->q1_free, f->est.x_pc);
+        f->x_lock0 = psf_utable_lookup(&f->tab->x_locked, f->est.t_pc);
+        enter(f, PSF_DISTAL_SEARCH, tick);
+    } else {
+        emit(out, f->contact_tick, PSF_EV_DISTAL_CONTACT);
+        f->est.grasp = 2;
+        /* distal-only: the contact sample is the distal contact; angles from the free reference */
+        f->est.x_dc = f->est.x_pc;
+        f->est.t_dc = f->est.t_pc;
+        f->est.x_pc = F_NAN;
+        f->est.t_pc = F_NAN;
+        f->est.q1 = psf_utable_lookup(&f->tab->q1_free, f->est.x_dc);
+        f->est.q2 = psf_utable_lookup(&f->tab->q2_free, f->est.x_dc);
+        start_loading(f, tick);
+    }
+    return th->duty_close;
+}
+
+static float distal_search(psf_finger_t *f, float t, float x, int32_t tick, psf_tick_out_t *out)
+{
+    const psf_thresholds_t *th = f->th;
+    const float r = t - psf_utable_lookup(&f->tab->t_locked, f->x_lock0 + (x - f->est.x_pc));
+    push(f, t, x, r);
+    if (f->n >= th->window) {
+        const float m2 = rmse2(f);
+        f->est.rmse = __builtin_sqrtf(m2);
+        if (m2 > f->r_dist2) {
+            const uint32_t mid = ago(f, th->window / 2);
+            float d_pip;
+            f->est.x_dc = f->buf_x[mid];
+            f->est.t_dc = f->buf_t[mid];
+            emit(out, tick - th->window / 2, PSF_EV_DISTAL_CONTACT);
+            /* eq. (10): excursion that went into PIP motion; eq. (11): the PIP angle */
+            d_pip = (f->est.x_dc - f->est.x_pc) - (f->est.t_dc - f->est.t_pc) / f->tab->k_t;
+            f->est.q2 = psf_utable_lookup(&f->tab->q2_free, f->est.x_pc) + psf_pip_inverse(f->tab, d_pip);
+            start_loading(f, tick);
+        }
+    }
+    return th->duty_close;
+}
+
+static float loading(psf_finger_t *f, float t, float x, int32_t tick, psf_tick_out_t *out)
+{
+    const psf_thresholds_t *th = f->th;
+    float dx, slope;
+    push(f, t, x, 0.0f);
+    dx = x - f->est.x_dc;
+    if (dx > 0.0f) {
+        f->est.global_slope = (t - f->est.t_dc) / dx;
+        f->est.k_rel = f->est.global_slope;
+    }
+    if (local_slope(f, &slope)) {
+        f->est.local_slope = slope;
+        if (slope > f->est.max_local_slope) {
+            f->est.max_local_slope = slope;
+        }
+        if (slope > th->s_rigid && !f->rigid_seen) {
+            f->rigid_seen = true;
+            f->est.rigid = 1;
+            emit(out, tick, PSF_EV_RIGID);
+        }
+        if (slope < th->s_instab) {
+            emit(out, tick, PSF_EV_UNSTABLE);
+            enter(f, PSF_HALTED_UNSTABLE, tick);
+            return 0.0f;
+        }
+    }
+    if (!f->rigid_seen && f->est.rigid != 0 && t - f->est.t_dc >= th->rigid_eval_tension) {
+        f->est.rigid = 0;
+        emit(out, tick, PSF_EV_SOFT);
+        if (th->halt_on_soft) {
+            enter(f, PSF_HALTED_SOFT, tick);
+            return 0.0f;
+        }
+    }
+    if (t >= th->target_tension) {
+        emit(out, tick, PSF_EV_TARGET_REACHED);
+        enter(f, PSF_HOLD, tick);
+        return 0.0f;
+    }
+    return th->duty_close;
+}
+
+static void watch_disturbance(psf_finger_t *f, float t, int32_t tick, psf_tick_out_t *out)
+{
+    const psf_thresholds_t *th = f->th;
+    float base;
+    int32_t sign = 0;
+    if (tick - f->phase_tick < th->hold_settle) {
+        return;
+    }
+    if (f->est.hold_baseline != f->est.hold_baseline) { /* isnan */
+        f->est.hold_baseline = t;
+        return;
+    }
+    base = f->est.hold_baseline;
+    if (t < base * th->support_lost_fraction) {
+        sign = -2;
+    } else if (t > base + th->dist_extension) {
+        sign = 1;
+    } else if (t < base - th->dist_flexion) {
+        sign = -1;
+    }
+    if (sign != 0 && sign == f->dist_sign) {
+        f->dist_count += 1;
+    } else {
+        f->dist_count = (sign != 0) ? 1 : 0;
+        f->dist_sign = sign;
+    }
+    if (sign != 0 && f->dist_count == th->dist_persist) {
+        const psf_event_t kind = (sign == 1) ? PSF_EV_FORCED_EXTENSION
+                                 : (sign == -1) ? PSF_EV_FORCED_FLEXION : PSF_EV_SUPPORT_LOST;
+        emit(out, tick - th->dist_persist + 1, kind);
+    }
+}
+
+void psf_finger_step(psf_finger_t *f, int32_t code, int32_t counts, int32_t tick, psf_command_t command,
+                     bool pause, psf_tick_out_t *out)
+{
+    const psf_thresholds_t *th = f->th;
+    psf_event_t fault = PSF_EV_NONE;
+    psf_state_t s;
+    float t, x, duty;
+    int64_t jump;
+
+    out->n_events = 0u;
+    /* ---- input validation (any state): faults switch the motor off */
+    jump = (int64_t)counts - (int64_t)f->last_counts; /* 64-bit: no overflow for any pair of counts */
+    if (jump < 0) {
+        jump = -jump;
+    }
+    if (code < th->adc_min_valid || code > th->adc_max_valid) {
+        fault = PSF_EV_FAULT_ADC_RANGE;
+    } else if (f->last_tick >= 0 && tick - f->last_tick != 1) { /* tick != last_tick + 1, overflow-free */
+        fault = PSF_EV_FAULT_TICK_GAP;
+    } else if (f->last_tick >= 0 && jump > (int64_t)th->max_counts_per_tick) {
+        fault = PSF_EV_FAULT_ENCODER_JUMP;
+    }
+    f->last_tick = tick;
+    f->last_counts = counts;
+    if (fault != PSF_EV_NONE && f->state != PSF_FAULT) {
+        f->state = PSF_FAULT;
+        emit(out, tick, fault);
+    }
+    if (f->state == PSF_FAULT) {
+        if (command == PSF_CMD_STOP) {
+            psf_finger_reset(f);
+            f->last_tick = tick;
+            f->last_counts = counts;
+        }
+        out->duty = 0.0f;
+        out->state = f->state;
+        return;
+    }
+
+    t = f->cal_a * (float)code + f->cal_b;
+    x = (float)counts * f->mpc;
+    f->t = t;
+    f->x = x;
+
+    /* ---- commands and pause */
+    if (command == PSF_CMD_STOP) {
+        psf_finger_reset(f);
+        f->last_tick = tick;
+        f->last_counts = counts;
+        out->duty = 0.0f;
+        out->state = f->state;
+        return;
+    }
+    if (command == PSF_CMD_OPEN) {
+        f->state = PSF_RELEASE;
+    } else if (command == PSF_CMD_START && (f->state == PSF_IDLE || f->state == PSF_HOLD ||
+                                            f->state == PSF_HALTED_SOFT || f->state == PSF_HALTED_UNSTABLE)) {
+        fresh_estimates(&f->est);
+        f->rigid_seen = false;
+        enter(f, PSF_FREE_FLEXION, tick);
+        emit(out, tick, PSF_EV_STARTED);
+    } else if (command == PSF_CMD_PRELOAD && f->state == PSF_IDLE) {
+        enter(f, PSF_PRELOAD, tick);
+    }
+    if (pause && f->state != PSF_PAUSED && f->state != PSF_IDLE && f->state != PSF_RELEASE) {
+        f->resume_state = f->state;
+        f->state = PSF_PAUSED;
+        emit(out, tick, PSF_EV_PAUSED);
+    } else if (!pause && f->state == PSF_PAUSED) {
+        f->state = f->resume_state;
+        emit(out, tick, PSF_EV_RESUMED);
+    }
+
+    s = f->state;
+    duty = 0.0f;
+    switch (s) {
+    case PSF_FREE_FLEXION:
+        duty = free_flexion(f, t, x, tick, out);
+        break;
+    case PSF_CONTACT_CHECK:
+        duty = contact_check(f, t, x, tick, out);
+        break;
+    case PSF_DISTAL_SEARCH:
+        duty = distal_search(f, t, x, tick, out);
+        break;
+    case PSF_LOADING:
+        duty = loading(f, t, x, tick, out);
+        break;
+    case PSF_HOLD:
+    case PSF_HALTED_SOFT:
+        watch_disturbance(f, t, tick, out);
+        break;
+    case PSF_PRELOAD:
+        if (t >= f->preload_target) {
+            enter(f, PSF_HOLD, tick);
+            emit(out, tick, PSF_EV_PRELOADED);
+        } else {
+            duty = th->duty_preload;
+        }
+        break;
+    case PSF_RELEASE:
+        if (x <= 0.0f) {
+            enter(f, PSF_IDLE, tick);
+            emit(out, tick, PSF_EV_RELEASED);
+        } else {
+            duty = th->duty_open;
+        }
+        break;
+    case PSF_IDLE:
+    case PSF_HALTED_UNSTABLE:
+    case PSF_PAUSED:
+    case PSF_FAULT:
+    default:
+        break; /* motor off (the gearbox holds the spool) */
+    }
+    out->duty = duty;
+    out->state = f->state;
+}
