@@ -20,6 +20,7 @@ arrays through numpy.
 
 from __future__ import annotations
 
+import functools
 import math
 from types import ModuleType
 from typing import Tuple, Union
@@ -60,10 +61,15 @@ def _bushing_to_knot(q: Angle, bushing: Vec2, knot: Vec2, r: float):
     return path, dpath
 
 
+@functools.lru_cache(maxsize=256)
+def _path_at(q0: float, bushing: Vec2, knot: Vec2, r: float) -> float:
+    """The path at the initial angle: a constant of the routing, computed once (1 kHz hot path)."""
+    return float(_bushing_to_knot(float(q0), bushing, knot, r)[0])
+
+
 def _pip_form(q: Angle, q0: float, bushing: Vec2, knot: Vec2, r: float) -> Tuple[Angle, Angle]:
     path, dpath = _bushing_to_knot(q, bushing, knot, r)
-    path0, _ = _bushing_to_knot(float(q0), bushing, knot, r)
-    return path0 - path, -dpath
+    return _path_at(q0, bushing, knot, r) - path, -dpath
 
 
 def _finger_pip(q2: Angle, finger: FingerParams) -> Tuple[Angle, Angle]:
@@ -99,7 +105,7 @@ def _mcp_centres(q: Angle, rt: FingerRouting):
 
 
 def _mcp_crossed_path(q: Angle, rt: FingerRouting):
-    """Crossed (internal-tangent) path over bushing A and under bushing B, and its q-derivative.
+    """Crossed (internal-tangent) path over bushing A and under bushing B, its q-derivative, L and dL/dq.
 
     path = sqrt(L^2 - 4r^2) + r*(q - 2*phi), phi = psi - asin(2r/L) the direction of the crossing segment.
     """
@@ -110,7 +116,16 @@ def _mcp_crossed_path(q: Angle, rt: FingerRouting):
     phi = xp.atan2(dy, dx) - xp.asin(2.0 * r / big_l)
     path = straight + r * (q - 2.0 * phi)
     dpath = dl_dq * straight / big_l + r - 2.0 * r * dpsi_dq
-    return path, dpath
+    return path, dpath, big_l, dl_dq
+
+
+@functools.lru_cache(maxsize=256)
+def _mcp_constants(rt: FingerRouting, q0: float) -> Tuple[float, float, float]:
+    """(crossed path at q_init, l_mcp1(theta_c), L(theta_c)): constants of the routing, computed once."""
+    qc = float(rt.mcp_switch_angle)
+    path0 = float(_mcp_crossed_path(q0, rt)[0])
+    lc = path0 - float(_mcp_crossed_path(qc, rt)[0])
+    return path0, lc, float(_mcp_centres(qc, rt)[2])
 
 
 def _mcp_form(q: Angle, finger: FingerParams) -> Tuple[Angle, Angle]:
@@ -118,14 +133,9 @@ def _mcp_form(q: Angle, finger: FingerParams) -> Tuple[Angle, Angle]:
     rt = finger.routing
     r = rt.bushing_radius
     qc = rt.mcp_switch_angle
-    q0 = float(finger.initial_angle)
-    path0, _ = _mcp_crossed_path(q0, rt)
-    pathc, _ = _mcp_crossed_path(float(qc), rt)
-    lc = path0 - pathc  # l_mcp1(theta_c)
-    _, _, big_lc, _, _ = _mcp_centres(float(qc), rt)
-    path, dpath = _mcp_crossed_path(q, rt)
+    path0, lc, big_lc = _mcp_constants(rt, float(finger.initial_angle))
+    path, dpath, big_l, dl_dq = _mcp_crossed_path(q, rt)
     l1, m1 = path0 - path, -dpath
-    _, _, big_l, dl_dq, _ = _mcp_centres(q, rt)
     l2 = lc + big_lc - big_l - r * (q - qc)
     m2 = -dl_dq - r
     above = q >= qc
