@@ -81,6 +81,7 @@ def model_comparison(rec: Dict[str, np.ndarray], orientation: str, preload: str)
     return {"rms_q_mcp_deg": rms(e1), "rms_q_pip_deg": rms(e2), "rms_tension_N": rms(et),
             "max_abs_q_mcp_deg": float(np.abs(e1).max()), "max_abs_q_pip_deg": float(np.abs(e2).max()),
             "max_abs_tension_N": float(np.abs(et).max()),
+            "excursion_at_max_abs_tension_mm": float(rec["excursion"][inside][np.argmax(np.abs(et))] * 1e3),
             "mean_tension_offset_while_moving_N": float(np.mean((rec["tension_spring"] - t)[moving])) if moving.any() else 0.0,
             "dynamic_tension_N": float(np.mean(damping_t[moving])) if moving.any() else 0.0,
             "model_curves": {"excursion_mm": prof.x[::4] * 1e3, "q_mcp_deg": np.degrees(prof.q1[::4]),
@@ -153,14 +154,16 @@ def write_report(directory: Path, summary: Dict[str, Any]) -> None:
                      f"{c['excursion_at_closing_mm']:.1f} | {c['mcp_deg_when_pip_leaves_initial_plus_3deg']:.1f} |")
     lines += ["", "Simulation against the quasi-static energy model (same excursion):", "",
               "| condition | RMS MCP [deg] | RMS PIP [deg] | RMS T [N] | max T [N] | T offset while moving [N] "
-              "| damping part [N] |", "|---|---|---|---|---|---|---|"]
+              "| damping part [N] | max T at x [mm] |", "|---|---|---|---|---|---|---|---|"]
     for key, m in summary["model_vs_simulation"].items():
         lines.append(f"| {key} | {m['rms_q_mcp_deg']:.2f} | {m['rms_q_pip_deg']:.2f} | {m['rms_tension_N']:.3f} | "
                      f"{m['max_abs_tension_N']:.2f} | {m['mean_tension_offset_while_moving_N']:.3f} | "
-                     f"{m['dynamic_tension_N']:.3f} |")
+                     f"{m['dynamic_tension_N']:.3f} | {m['excursion_at_max_abs_tension_mm']:.1f} |")
     lines += ["", "Targets (late-PIP): joint angles RMS <= 2 deg, tension RMS <= 0.5 N. The remaining difference is "
-              "dynamic: the joint damping the model leaves out raises the tension while the finger moves, and the "
-              "break-away from the MCP stop rings the SEA spring (the max tension difference sits there).",
+              "dynamic, from what the quasi-static model leaves out: the sliding block's viscous friction carries "
+              "part of the cable tension while the stretch grows (the spring part reads low while moving), the joint "
+              "damping adds c*qdot/(dl/dq), and the finger's inertia at break-away and where a joint reaches its "
+              "stop (the max difference's excursion is listed).",
               f"One uncached model profile (641 SLSQP steps) solves in {summary['model_solve_time_s']:.2f} s "
               "(target <= 2 s); cached, it loads in milliseconds.",
               f"l_pip^-1 as a 5th-order polynomial: max error {summary['pip_inverse']['max_error_deg']:.3f} deg over the RoM."]
