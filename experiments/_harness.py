@@ -16,6 +16,7 @@ from policies.reference_tables import FingerTables
 from policies.state_machine import Command, FingerStateMachine, State, Thresholds
 
 TERMINAL = (State.HOLD, State.HALTED_SOFT, State.HALTED_UNSTABLE, State.FAULT)
+CONTROLLERS = ("python", "firmware")
 
 
 @dataclass
@@ -49,13 +50,23 @@ def run_episode(env_kwargs: Dict[str, Any], tables: FingerTables, thresholds: Th
                 max_ticks: int = 4000, extra_ticks_after_terminal: int = 0,
                 disturb: Optional[Callable[[FingerBenchEnv, int], None]] = None,
                 command: Command = Command.START, preload: Optional[float] = None,
-                stop_at_terminal: bool = True) -> Episode:
-    """Drive ``FingerBenchEnv(**env_kwargs, observation='raw')`` with a :class:`FingerStateMachine`."""
+                stop_at_terminal: bool = True, controller: str = "python") -> Episode:
+    """Drive ``FingerBenchEnv(**env_kwargs, observation='raw')`` with a :class:`FingerStateMachine`.
+
+    ``controller``: "python" (the golden model) or "firmware" (the C port through ``firmware_port``,
+    software in the loop).
+    """
+    if controller not in CONTROLLERS:
+        raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
     env = FingerBenchEnv(observation="raw", **env_kwargs)
     obs, info = env.reset(seed=seed)
     cal = env.module.calibration
     mpc = env.hand.motor.excursion_per_count
-    sm = FingerStateMachine(tables, cal.slope, cal.intercept, mpc, thresholds)
+    if controller == "firmware":
+        from firmware_port.fsm import FirmwareFingerStateMachine  # the C extension, only when asked for
+        sm = FirmwareFingerStateMachine(tables, cal.slope, cal.intercept, mpc, thresholds)
+    else:
+        sm = FingerStateMachine(tables, cal.slope, cal.intercept, mpc, thresholds)
     if preload is not None:
         sm.set_preload(preload)
     keys = ("q_mcp", "q_pip", "tension", "tension_spring", "excursion", "contact_proximal", "contact_distal",

@@ -217,7 +217,8 @@ static void enter(psf_finger_t *f, psf_state_t s, int32_t tick)
     if (s == PSF_FREE_FLEXION || s == PSF_DISTAL_SEARCH || s == PSF_LOADING) {
         f->n = 0;
     }
-    if (s == PSF_HOLD) {
+    if (s == PSF_HOLD || s == PSF_HALTED_SOFT) {
+        /* both states watch for disturbances: each starts with a fresh baseline and counter */
         f->dist_count = 0;
         f->dist_sign = 0;
         f->est.hold_baseline = F_NAN;

@@ -1,0 +1,71 @@
+"""The generated C tables and the C defaults against the Python model they come from."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from firmware_port import gen_tables
+from firmware_port._psf import ffi, lib
+from firmware_port.fsm import TABLE_NAMES
+from policies.reference_tables import build_tables
+from policies.state_machine import Thresholds
+
+
+def test_committed_header_equals_a_fresh_generation_from_the_current_hand_parameters():
+    # fails when hand_urdf.params (e.g. the PIP routing) or the model changed after the last generation:
+    # run `python -m firmware_port.gen_tables` and rebuild (pip install -e .)
+    assert gen_tables.HEADER.read_text() == gen_tables.generate(), "psf_tables.h drifted: regenerate it"
+
+
+def test_compiled_in_tables_equal_the_numpy_float32_tables_bit_for_bit():
+    ref = build_tables(gen_tables.FINGER, gen_tables.PRELOAD, gen_tables.ORIENTATION)
+    c = lib.psf_tables_default()
+    for name in TABLE_NAMES:
+        t, ct = getattr(ref, name), getattr(c, name)
+        vals = np.frombuffer(ffi.buffer(ct.v, 4 * ct.n), dtype=np.float32)
+        assert ct.n == t.values.size
+        assert np.array_equal(vals.view(np.int32), t.values.view(np.int32)), name
+        assert np.float32(ct.x0) == t.x0 and np.float32(ct.dx) == t.dx
+    assert [np.float32(c.pip_inverse[k]) for k in range(6)] == list(ref.pip_inverse)
+    assert np.float32(c.k_t) == ref.k_t and np.float32(c.pip_inverse_l_max) == ref.pip_inverse_l_max
+    assert np.float32(c.initial_angle) == ref.initial_angle
+
+
+def test_a_decimal_that_does_not_round_trip_is_refused():
+    assert gen_tables.c_float(np.float32(0.1)) == "0.100000001f"
+    assert gen_tables.c_float(0.0) == "0.0f"
+    try:
+        gen_tables.c_float(float("inf"))
+    except ValueError:
+        pass
+    else:
+        raise AssertionError("an infinite table value must be refused")
+
+
+def test_c_threshold_defaults_equal_the_python_dataclass_defaults():
+    c = ffi.new("psf_thresholds_t *")
+    lib.psf_thresholds_default(c)
+    for f in dataclasses.fields(Thresholds):
+        want = getattr(Thresholds(), f.name)
+        got = getattr(c, f.name)
+        if isinstance(want, float):
+            assert np.float32(got) == np.float32(want), f.name
+        else:
+            assert got == want, f.name
+
+
+def test_c_lookup_and_pip_inverse_match_the_golden_functions_on_odd_arguments():
+    ref = build_tables()
+    c = lib.psf_tables_default()
+    xs = np.float32([-1.0, -0.0, 0.0, 1e-9, 2.5e-5, 5e-5, 0.0123456, 0.03199, 0.032, 0.0321, 1.0, 1e30])
+    for name in TABLE_NAMES:
+        t = getattr(ref, name)
+        for x in xs * (1.0 if name != "x_locked" else 1000.0):
+            x = np.float32(x)
+            assert np.float32(lib.psf_utable_lookup(ffi.addressof(c, name), float(x))) == t(x), (name, x)
+    from policies.state_machine import FingerStateMachine
+    sm = FingerStateMachine(ref, 0.066, -1.0, 4.5e-6)
+    for length in np.float32([-1e-3, -0.0, 0.0, 1e-6, 3e-3, 0.0104808, 0.02, 1.0]):
+        assert np.float32(lib.psf_pip_inverse(c, float(length))) == sm._pip_inverse(length), length
