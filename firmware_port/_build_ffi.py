@@ -4,11 +4,22 @@ and the software-in-the-loop harness. setup.py compiles the core itself into the
 only compiles cffi's glue, which those warnings would reject, and links the library.
 """
 
+import hashlib
 from pathlib import Path
 
 from cffi import FFI
 
 HERE = Path(__file__).resolve().parent
+
+
+def source_hash() -> str:
+    """sha256 over the core's headers and sources: compiled into the extension, so that a build older
+    than the sources is detectable (an editable install does not rebuild C on its own)."""
+    h = hashlib.sha256()
+    for p in sorted((HERE / "include").glob("*.h")) + sorted((HERE / "src").glob("*.c")):
+        h.update(p.name.encode() + b"\0" + p.read_bytes())
+    return h.hexdigest()
+
 
 CDEF = r"""
 typedef enum { PSF_IDLE = 0, PSF_FREE_FLEXION = 1, PSF_CONTACT_CHECK = 2, PSF_DISTAL_SEARCH = 3, PSF_LOADING = 4,
@@ -59,11 +70,14 @@ int psf_hand_init(psf_hand_t *h, const psf_hand_config_t *cfg);
 void psf_hand_step(psf_hand_t *h, const psf_hand_in_t *in, psf_hand_out_t *out);
 bool psf_hand_pause_for(const psf_hand_t *h, int32_t i);
 const psf_tables_t *psf_tables_default(void);
+const char *psf_source_hash(void);
 """
 
 ffibuilder = FFI()
 ffibuilder.cdef(CDEF)
-ffibuilder.set_source("firmware_port._psf", '#include "psf_fw.h"', include_dirs=[str(HERE / "include")],
+ffibuilder.set_source("firmware_port._psf",
+                      '#include "psf_fw.h"\nstatic const char *psf_source_hash(void) { return "%s"; }\n'
+                      % source_hash(), include_dirs=[str(HERE / "include")],
                       libraries=["psfcore"])
 
 if __name__ == "__main__":

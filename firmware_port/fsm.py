@@ -18,12 +18,18 @@ from policies.coordinator import N, HandOutput
 from policies.reference_tables import FingerTables, UniformTable
 from policies.state_machine import Command, Estimates, Event, State, Thresholds, TickOutput
 
+from ._build_ffi import source_hash
 from ._psf import ffi, lib
 
 F32 = np.float32
 TABLE_NAMES = ("t_free", "q1_free", "q2_free", "t_locked", "x_locked")
 EST_FIELDS = tuple(f.name for f in fields(Estimates))
 INT_EST = ("grasp", "rigid")
+
+
+def extension_is_current() -> bool:
+    """True when the compiled extension was built from the C sources as they are now."""
+    return ffi.string(lib.psf_source_hash()).decode() == source_hash()
 
 
 def c_thresholds(th: Thresholds):

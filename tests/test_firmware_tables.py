@@ -69,3 +69,10 @@ def test_c_lookup_and_pip_inverse_match_the_golden_functions_on_odd_arguments():
     sm = FingerStateMachine(ref, 0.066, -1.0, 4.5e-6)
     for length in np.float32([-1e-3, -0.0, 0.0, 1e-6, 3e-3, 0.0104808, 0.02, 1.0]):
         assert np.float32(lib.psf_pip_inverse(c, float(length))) == sm._pip_inverse(length), length
+
+
+def test_the_compiled_extension_is_built_from_the_current_c_sources():
+    from firmware_port.fsm import extension_is_current
+    # an editable install does not recompile C: after editing firmware_port/src or include, or after a
+    # table regeneration, run `pip install --no-deps --no-build-isolation -e .` (scripts/test.sh does)
+    assert extension_is_current(), "firmware_port._psf is older than the C sources: rebuild it"
