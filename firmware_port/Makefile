@@ -4,7 +4,7 @@
 #   make -C firmware_port target   Cortex-M7 cross build, libc-free check, size report
 BUILD ?= build
 CORE := src/psf_finger.c src/psf_hand.c src/psf_tables.c
-WARN := -std=c99 -Wall -Wextra -Werror -Wdouble-promotion -Wconversion -Wshadow -Wstrict-prototypes
+WARN := -std=c99 -pedantic -Wall -Wextra -Werror -Wdouble-promotion -Wconversion -Wshadow -Wstrict-prototypes
 # float rounding as numpy float32: every operation rounded on its own (no FMA contraction, no fast-math);
 # no errno from sqrtf, so the square root is one instruction (it changes no result)
 FP := -ffp-contract=off -fno-fast-math -fno-math-errno

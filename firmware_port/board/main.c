@@ -1,6 +1,10 @@
 /* Teensy 4.1 wiring of the hand core: compiled in the target build (make target), never run on the host.
  * The hand's state is a function-local static so that the linker places it in .bss, where the RAM
- * budget sees it; the core itself holds no state outside the psf_hand_t it is given. */
+ * budget sees it; the core itself holds no state outside the psf_hand_t it is given.
+ * Parity with the numpy golden model needs the FPU at its reset configuration (FPSCR: round to nearest,
+ * FZ = 0 so subnormals are kept, DN = 0): the startup code must not enable flush-to-zero. The compiler's
+ * VMLA.F32 is ARM's chained (not fused) multiply-accumulate, rounded after the multiply, so it gives
+ * the same bits as a separate multiply and add; -ffp-contract=off keeps the fused VFMA out. */
 #include "psf_fw.h"
 #include "psf_hal.h"
 
