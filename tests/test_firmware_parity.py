@@ -114,15 +114,16 @@ def synth_stream(rng: np.random.Generator, n: int, odd: List, cal=(0.066, -1.0),
     commands = np.zeros(n, dtype=np.int64)
     commands[0] = int(rng.choice([Command.START, Command.START, Command.PRELOAD]))
     pause = np.zeros(n, dtype=bool)
-    gap = 0
     for k, kind, val in odd:
         k = int(k) % n
+        if kind in ("code", "jump", "gap") and k + 6 < n:
+            # the host notices the fault and restarts the finger, so the stream goes on being exercised
+            commands[k + 5], commands[k + 6] = int(Command.STOP), int(Command.START)
         if kind == "code":
             codes[k] = val
         elif kind == "jump":
             counts[k:] += val
         elif kind == "gap":
-            gap += val
             ticks[k:] += val
         elif kind == "cmd":
             commands[k] = val
@@ -143,7 +144,7 @@ THRESHOLDS = st.sampled_from([Thresholds(), TABLE_III_THRESHOLDS, Thresholds(win
                               Thresholds(r_prox=0.2, r_dist=0.5, s_rigid=3000.0, s_instab=1200.0)])
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1500, 4000), odd=st.lists(ODD, max_size=12),
        th=THRESHOLDS, preload=st.sampled_from([2.5, 8.0, 60.0]))
 def test_generated_streams_give_the_same_ticks_on_both(seed, n, odd, th, preload):
