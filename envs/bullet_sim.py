@@ -6,12 +6,35 @@ physics runs at the device's 1 kHz loop with one solver sub-step.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 from pathlib import Path
-from typing import Sequence, Tuple
+from typing import Iterator, Sequence, Tuple
 
 import numpy as np
 import pybullet as pb
 from pybullet_utils import bullet_client
+
+
+@contextlib.contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """Silence the C library's own prints (PyBullet writes ``argv[0]=`` on every connect), which would
+    otherwise break progress bars; Python-level output is untouched."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # no real stdout (e.g. captured): nothing to silence
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(fd)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), fd)
+            yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
 
 
 class BulletSim:
@@ -19,7 +42,8 @@ class BulletSim:
 
     def __init__(self, dt: float = 1e-3, gravity: Sequence[float] = (0.0, 0.0, -9.81),
                  solver_iterations: int = 50) -> None:
-        self.client = bullet_client.BulletClient(connection_mode=pb.DIRECT)
+        with _quiet_stdout():
+            self.client = bullet_client.BulletClient(connection_mode=pb.DIRECT)
         self.dt = dt
         self.client.setPhysicsEngineParameter(fixedTimeStep=dt, numSubSteps=0,
                                               numSolverIterations=solver_iterations,

@@ -43,9 +43,13 @@ DISTURBANCE_EVENTS = ("FORCED_EXTENSION", "FORCED_FLEXION", "SUPPORT_LOST")
 
 
 def draw_trial(rng: np.random.Generator) -> Dict[str, Any]:
-    """Random disturbance: direction, fingertip force 0.1-1.0 N, onset 0.6-1.4 s, duration 0.1-0.5 s."""
+    """Random disturbance: direction, fingertip force 0.1-1.0 N, onset 0.8-1.5 s, duration 0.1-0.5 s.
+
+    The preload is reached after ~0.6-0.7 s and the hold baseline 50 ms later, so every onset falls in an
+    established hold (an earlier push would become part of the baseline).
+    """
     return {"direction": str(rng.choice(["extension", "flexion"])), "force_N": float(rng.uniform(0.1, 1.0)),
-            "onset_tick": int(rng.integers(600, 1400)), "duration_ticks": int(rng.integers(100, 500))}
+            "onset_tick": int(rng.integers(800, 1500)), "duration_ticks": int(rng.integers(100, 500))}
 
 
 def run_trial(args: Tuple[int, bool]) -> Dict[str, Any]:
@@ -67,6 +71,8 @@ def run_trial(args: Tuple[int, bool]) -> Dict[str, Any]:
                      stop_at_terminal=False)
     held = ep.event_tick("PRELOADED")
     found = [(t, e) for t, e in ep.events if e in DISTURBANCE_EVENTS]
+    if disturbed and (held is None or held + th.hold_settle >= trial["onset_tick"]):
+        raise RuntimeError(f"trial {seed}: the push starts before the hold baseline (preloaded at {held})")
     row = {**trial, "seed": seed, "preloaded_tick": held, "events": found,
            "hold_tension_N": float(ep.estimates.hold_baseline), "final_state": ep.final_state,
            "mcp_at_hold_deg": float(np.degrees(ep.truth["q_mcp"][held])) if held is not None else None}
