@@ -78,11 +78,12 @@ class FingerBenchEnv(gym.Env):
     force sums [N], ``pad_compression`` [m], ``object_deformation`` [m].
 
     **Options** (constructor): ``finger`` (index, middle, ring, little), ``orientation`` (sideways,
-    palm_down, or any hand orientation as a quaternion), ``preload`` (late_pip 36/32 deg, early_pip 28/12 deg), ``obj`` (None, adaptive,
-    distal_only), ``stiffness`` (rigid, soft12, soft6, soft3), ``sensor_noise`` (ADC noise on),
-    ``randomise`` (unit variation of springs/SEA/sensor/pad/motor, object placement +-1 mm; the device
-    then calibrates eq. (3) on a simulated load cell), ``routing_friction`` (Coulomb coefficient),
-    ``hand`` (a :class:`HandParams`).
+    palm_down, or any hand orientation as a quaternion), ``preload`` (late_pip 36/32 deg, early_pip
+    28/12 deg), ``obj`` (None, adaptive, distal_only), ``stiffness`` (rigid, soft12, soft6, soft3),
+    ``sensor_noise`` (ADC noise on), ``randomise`` (unit variation of springs/SEA/sensor/pad/motor, object
+    placement +-1 mm; the device then calibrates eq. (3) on a simulated load cell), ``routing_friction``
+    (Coulomb coefficient), ``observation`` (calibrated, raw), ``hand`` (a :class:`HandParams`).
+    :meth:`apply_fingertip_force` pushes the fingertip for disturbance studies.
 
     **Version history**: v0 - initial release.
     """
