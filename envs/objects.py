@@ -45,9 +45,9 @@ class Material:
 # 12/6/3 % infill ~ 16:4:1), then set by measurement so that the loading slopes match Table III.
 MATERIALS: Dict[str, Material] = {
     "rigid": Material("rigid", None, friction=0.8),
-    "soft12": Material("soft12", 2600.0, damping=6.0, friction=0.9),
-    "soft6": Material("soft6", 900.0, damping=4.0, friction=0.9),
-    "soft3": Material("soft3", 560.0, damping=3.0, friction=0.9),
+    "soft12": Material("soft12", 2900.0, damping=6.0, friction=0.9),
+    "soft6": Material("soft6", 1000.0, damping=4.0, friction=0.9),
+    "soft3": Material("soft3", 650.0, damping=3.0, friction=0.9),
 }
 
 GRASPS = ("adaptive", "distal_only")

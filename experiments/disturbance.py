@@ -7,9 +7,9 @@ The golden state machine watches the tension in HOLD; the experiment scores dete
 direction, latency from force onset, and false alarms in undisturbed holds.
 
 Preload: the paper preloads its finger to ~2.5 N. On this finger the late-PIP springs hold the MCP on
-its extension stop until the tension reaches ~7.2 N, and a finger resting on its stop cannot be pushed
+its extension stop until the tension reaches ~7.7 N, and a finger resting on its stop cannot be pushed
 further into extension (the stop, not the tendon, takes the push), so bidirectional detection needs the
-finger just off its stop: we preload to ``PRELOAD_N`` (MCP ~24 deg) and report both numbers.
+finger off its stop: we preload to ``PRELOAD_N`` (MCP ~28 deg) and report both numbers.
 
     python -m experiments.disturbance [--quick] [--out DIR]
 """
@@ -35,21 +35,23 @@ from ._common import PAPER, out_dir, parse_args, write_summary  # noqa: E402
 from ._harness import run_episode  # noqa: E402
 
 NAME = "disturbance"
-PRELOAD_N = 8.0
-HOLD_TICKS = 2500  # the whole trial: preload, hold, disturbance, recovery
+PRELOAD_N = 10.0
+HOLD_TICKS = 3000  # the whole trial: preload, hold, disturbance, recovery
 DETECT_WINDOW = 300  # ticks after onset within which a detection counts
+# the default preload duty (0.3) nearly stalls near 10 N (stall at 0.3 x 49 N): preload faster
+EXPERIMENT_THRESHOLDS = replace(Thresholds(), duty_preload=0.6)
 DIRECTION_EVENTS = {"extension": ("FORCED_EXTENSION",), "flexion": ("FORCED_FLEXION", "SUPPORT_LOST")}
 DISTURBANCE_EVENTS = ("FORCED_EXTENSION", "FORCED_FLEXION", "SUPPORT_LOST")
 
 
 def draw_trial(rng: np.random.Generator) -> Dict[str, Any]:
-    """Random disturbance: direction, fingertip force 0.1-1.0 N, onset 0.8-1.5 s, duration 0.1-0.5 s.
+    """Random disturbance: direction, fingertip force 0.1-1.0 N, onset 1.5-2.2 s, duration 0.1-0.5 s.
 
-    The preload is reached after ~0.6-0.7 s and the hold baseline 50 ms later, so every onset falls in an
-    established hold (an earlier push would become part of the baseline).
+    The preload is reached within ~0.5 s at the preload duty and the hold baseline 50 ms later, so every
+    onset falls in an established hold (an earlier push would become part of the baseline).
     """
     return {"direction": str(rng.choice(["extension", "flexion"])), "force_N": float(rng.uniform(0.1, 1.0)),
-            "onset_tick": int(rng.integers(800, 1500)), "duration_ticks": int(rng.integers(100, 500))}
+            "onset_tick": int(rng.integers(1500, 2200)), "duration_ticks": int(rng.integers(100, 500))}
 
 
 def run_trial(args: Tuple[int, bool]) -> Dict[str, Any]:
@@ -65,7 +67,7 @@ def run_trial(args: Tuple[int, bool]) -> Dict[str, Any]:
         if disturbed and 0 <= k < trial["duration_ticks"]:
             env.apply_fingertip_force(sign * trial["force_N"] * min(1.0, (k + 1) / ramp))
 
-    th = replace(Thresholds(), target_tension=40.0)
+    th = EXPERIMENT_THRESHOLDS
     ep = run_episode({"sensor_noise": True, "randomise": True}, build_tables(), th, seed=seed,
                      max_ticks=HOLD_TICKS, disturb=disturb, command=Command.PRELOAD, preload=PRELOAD_N,
                      stop_at_terminal=False)
@@ -98,17 +100,17 @@ def plot(path: Path) -> None:
         sign = 1.0 if direction == "extension" else -1.0
 
         def disturb(env, tick, sign=sign):
-            if 1000 <= tick < 1300:
-                env.apply_fingertip_force(sign * 0.5 * min(1.0, (tick - 999) / 20))
+            if 1600 <= tick < 1900:
+                env.apply_fingertip_force(sign * 0.5 * min(1.0, (tick - 1599) / 20))
 
-        ep = run_episode({"sensor_noise": True}, build_tables(), Thresholds(), seed=0, max_ticks=1800,
+        ep = run_episode({"sensor_noise": True}, build_tables(), EXPERIMENT_THRESHOLDS, seed=0, max_ticks=2400,
                          disturb=disturb, command=Command.PRELOAD, preload=PRELOAD_N, stop_at_terminal=False)
         t = np.arange(ep.tension_meas.size) * 1e-3
         ax.plot(t, ep.tension_meas, color=colour, lw=0.8, label=f"forced {direction} (0.5 N at the fingertip)")
         for tick, name in ep.events:
             if name in DISTURBANCE_EVENTS:
                 ax.axvline(tick * 1e-3, color=colour, ls=":", lw=1)
-    ax.axvspan(1.0, 1.3, color="0.9", label="external force applied")
+    ax.axvspan(1.6, 1.9, color="0.9", label="external force applied")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("measured tension [N]")
     ax.set_title("Disturbance detection through SEA compliance (cf. paper Fig. 13a); dotted: detections")

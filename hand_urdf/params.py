@@ -41,7 +41,7 @@ class SeaParams:
     # bushings, finger structure): in series with the springs, invisible to the potentiometer. With the
     # pad it sets the rigid loading slopes of Table III (4.26 adaptive, 4.27 distal-only); the pad alone
     # cannot, because the distal-only tip force is only ~0.12 N per N of tension (see FingertipPad).
-    cable_stiffness: float = 28000.0
+    cable_stiffness: float = 30000.0
     # Viscous friction of the sliding block in its bushings, lumped across the SEA stretch: the cable
     # carries k_t*s + c*ds/dt while the potentiometer sees the elastic part only. ~0.6 of critical for the
     # tendon-finger mode (1.2 kg tendon-side inertia of the finger), so that break-away from the
@@ -145,23 +145,28 @@ PRELOADS = {p.name: p for p in (LATE_PIP, EARLY_PIP)}
 class FingerRouting:
     """Tendon routing elements of a 2nd-5th finger (eqs. (5)-(8), Fig. 5).
 
-    Positions are (u, v) in metres, relative to the joint axis they belong to. The values were chosen
-    (by the quasi-static sweep recorded in the foundation issue note) so that with the late-PIP preload
-    the PIP starts only once the MCP is near 58 deg and the free finger closes in about 1.3 s.
+    Positions are (u, v) in metres, relative to the joint axis they belong to. They were found by a search
+    over the simulated module (foundation/estimator issue notes, ``docs/design_notes.md``) so that, with
+    the late-PIP preload, the PIP starts only once the MCP is near 58 deg, the free finger closes in
+    ~1.45 s, and after a proximal contact at MCP 44 deg the PIP breaks away only ~1.1 N later, so the
+    contact-type slope 75 ms after the crossing (~1.2 N/mm) sits well below S_load = 2 N/mm while distal
+    contacts give > 3.6 N/mm (the paper: S_load anywhere in 1-3 N/mm gives the same result).
     """
 
-    bushing_radius: float = 2.0e-3  # r: 4 mm OD oilless bushing on a 2 mm pin
-    # MCP: bushing A on the palm side of the metacarpal and bushing B on the proximal phalanx; the tendon
-    # crosses between them (internal tangent) below theta_c and runs on one side of both above it.
-    mcp_base_bushing: Vec2 = (-10.8e-3, 10.8e-3)
-    mcp_phalanx_bushing: Vec2 = (10.8e-3, 5.4e-3)
+    bushing_radius: float = 1.57e-3  # r: ~3.1 mm OD oilless bushing on a 1.5 mm pin
+    # MCP: bushing A on the palm side of the metacarpal and bushing B on the palmar face of the proximal
+    # phalanx; the tendon crosses between them (internal tangent) below theta_c and runs on one side of
+    # both above it. MCP moment arm 8.0 / 10.7 / 11.5 mm at 15 / 44 / 59 deg.
+    mcp_base_bushing: Vec2 = (-21.38e-3, 4.29e-3)
+    mcp_phalanx_bushing: Vec2 = (10.53e-3, 8.05e-3)
     # theta_c, as an absolute MCP angle: where the crossed and the one-sided paths have the same moment
-    # arm (59.55 deg for these bushings), so the tendon hands over without a torque step (a step rings
+    # arm (73.64 deg for these bushings), so the tendon hands over without a torque step (a step rings
     # the finger on its SEA and reads as a false contact).
-    mcp_switch_angle: float = 59.55 * DEG
-    # PIP: bushing on the proximal phalanx, cable knot on the distal phalanx (eq. (5)).
-    pip_bushing: Vec2 = (-10.8e-3, 3.6e-3)
-    pip_knot: Vec2 = (10.8e-3, 3.6e-3)
+    mcp_switch_angle: float = 73.6396082672 * DEG
+    # PIP: bushing on the proximal phalanx, cable knot on the distal phalanx (eq. (5)); PIP moment arm
+    # 4.8 / 7.9 / 8.6 mm at 15 / 55 / 99 deg.
+    pip_bushing: Vec2 = (-7.08e-3, 7.81e-3)
+    pip_knot: Vec2 = (15.59e-3, -2.26e-3)
 
 
 @dataclass(frozen=True)

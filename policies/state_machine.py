@@ -12,7 +12,7 @@ State diagram (names and numbers shared with the C port)::
                                                                          +--slope>=S_load--> LOADING <---+
     LOADING --local slope>S_rigid: rigid, continue--> ... --T>=T_target--> HOLD
     LOADING --no rigid slope within dT_eval--> HALTED_SOFT (halt_on_soft) | continue to T_target
-    LOADING --local slope<S_instab--> HALTED_UNSTABLE
+    LOADING --local slope<S_instab--> HALTED_UNSTABLE;  DISTAL_SEARCH --T>=T_target--> HOLD (no distal estimate)
     IDLE --preload(T)--> PRELOAD --T>=T_pre--> HOLD           (disturbance detection in HOLD/HALTED_SOFT)
     any --pause--> PAUSED --resume--> (previous state);   any --bad input--> FAULT (motor off)
     any --open--> RELEASE --x<=0--> IDLE
@@ -99,9 +99,10 @@ class Thresholds:
     r_prox: float = 0.4  # N (paper)
     r_dist: float = 1.0  # N (paper)
     s_load: float = 2000.0  # N/m = 2 N/mm (paper)
-    # ours: with the pad bottoming, a rigid adaptive contact drives the 80-sample local slope past
-    # ~4.1 N/mm by 20 N above contact, the 12 % infill object stays at ~3.8 N/mm (measured on FingerBench)
-    s_rigid: float = 4000.0  # N/m
+    # ours: on FingerBench (64 randomised Table III runs) the largest 80-sample local slope within 20 N of
+    # the contact is 4.19-4.51 N/mm on the rigid adaptive cylinder and 3.92-4.09 N/mm on the 12 % infill
+    # one; distal-only grasps barely load the object and all stay above 4.27 (they read rigid)
+    s_rigid: float = 4150.0  # N/m
     # ours: during loading the slope never falls below ~1.5 N/mm unless the object slips or the finger
     # buckles (tip ejection), when it collapses toward the free-flexion slope (~0.5 N/mm)
     s_instab: float = 800.0  # N/m
@@ -386,6 +387,12 @@ class FingerStateMachine:
                 d_pip = (self.est.x_dc - self.est.x_pc) - (self.est.t_dc - self.est.t_pc) / self.tab.k_t
                 self.est.q2 = self.tab.q2_free(self.est.x_pc) + self._pip_inverse(d_pip)
                 self._start_loading(tick)
+                return self.F(th.duty_close)
+        if t >= self.F(th.target_tension):
+            # a soft object can bend the profile too gently for R_dist: never squeeze past the target
+            ev.append((tick, Event.TARGET_REACHED))
+            self._enter(State.HOLD, tick)
+            return self.F(0.0)
         return self.F(th.duty_close)
 
     def _pip_inverse(self, length: np.float32) -> np.float32:

@@ -126,8 +126,9 @@ def test_grasp_type_is_detected_in_every_episode(grasp, stiffness, contact_table
 def _hold_case(grasp, stiffness):
     if (grasp, stiffness) == ("adaptive", "soft3"):
         return pytest.param(grasp, stiffness, marks=pytest.mark.xfail(strict=True, reason=(
-            "adaptive soft3 seed 1: PROXIMAL_CONTACT at tick 342, then no DISTAL_CONTACT: the machine stays in "
-            "DISTAL_SEARCH to the 4000-tick episode end (no PIP estimate; the table's PIP err is seed 0 alone)")))
+            "adaptive soft3 seed 1 (and 3 of 8 seeds in the full run): PROXIMAL_CONTACT, then the distal contact "
+            "bends the profile too gently for R_dist = 1 N (offset-corrected RMSE of the kink ~0.9 N): no "
+            "DISTAL_CONTACT; the search ends at the 40 N target (TARGET_REACHED, no PIP estimate)")))
     return pytest.param(grasp, stiffness)
 
 
@@ -144,8 +145,8 @@ def test_every_episode_detects_the_distal_contact_and_holds_at_40N(grasp, stiffn
 def _k_rel_case(grasp, stiffness):
     if (grasp, stiffness) == ("distal_only", "soft3"):
         return pytest.param(grasp, stiffness, marks=pytest.mark.xfail(strict=True, reason=(
-            "distal-only soft3 k_rel measured 4.05 N/mm vs the paper's 2.45 (+65 %): the 3 % infill object "
-            "under the distal-only fingertip load stays nearly as stiff as the rigid one (4.42)")))
+            "distal-only soft3 k_rel measured 3.99 N/mm vs the paper's 2.45 (+63 %): the 3 % infill object "
+            "under the distal-only fingertip load stays nearly as stiff as the rigid one (4.41)")))
     return pytest.param(grasp, stiffness)
 
 
@@ -157,18 +158,8 @@ def test_relative_stiffness_within_15pct_of_the_paper(grasp, stiffness, contact_
     assert abs(k / paper - 1.0) <= K_REL_REL, (k, paper)
 
 
-ADAPTIVE_SOFT3_REASON = ("adaptive soft3 measured MCP err -3.89 deg (est 45.06, act 48.95) and PIP err +9.64 deg "
-                         "(est 57.27, act 46.79): the soft object keeps deforming between the proximal and the "
-                         "distal contact")
-
-
-def _angle_case(grasp, stiffness):
-    if (grasp, stiffness) == ("adaptive", "soft3"):
-        return pytest.param(grasp, stiffness, marks=pytest.mark.xfail(strict=True, reason=ADAPTIVE_SOFT3_REASON))
-    return pytest.param(grasp, stiffness)
-
-
-@pytest.mark.parametrize("grasp,stiffness", [_angle_case(g, s) for g in GRASPS for s in STIFFNESSES])
+@pytest.mark.parametrize("grasp", GRASPS)
+@pytest.mark.parametrize("stiffness", STIFFNESSES)
 def test_contact_angle_errors_within_3deg_mcp_and_7_6deg_pip(grasp, stiffness, contact_table):
     """Measured MCP/PIP err [deg]: adaptive -0.86/1.49, -1.66/2.71, -2.79/5.69, -3.89/9.64; distal-only
     -1.04/-0.03, -0.95/-0.01, -0.89/-0.01, -0.85/-0.01."""
@@ -180,8 +171,8 @@ def test_contact_angle_errors_within_3deg_mcp_and_7_6deg_pip(grasp, stiffness, c
 def test_distal_only_rigid_angle_errors_within_3deg_and_7_6deg(contact_table):
     e = entry(contact_table, "distal_only", "rigid")
     assert abs(e["mcp_err"]) <= MCP_MAX_DEG and abs(e["pip_err"]) <= PIP_MAX_DEG
-    # distal-only: the PIP has not left its initial angle (15 deg), estimated from the free reference
-    assert e["pip_est"] == pytest.approx(15.0, abs=0.5) and e["pip_act"] == pytest.approx(15.0, abs=0.5)
+    # distal-only contact at the paper's measured angles (MCP 57.64, PIP 16.17 deg), within 3 deg
+    assert e["mcp_act"] == pytest.approx(57.64, abs=3.0) and e["pip_act"] == pytest.approx(16.17, abs=3.0)
 
 
 def test_rigid_objects_classify_rigid_and_adaptive_soft_objects_soft(contact_table):
@@ -191,8 +182,6 @@ def test_rigid_objects_classify_rigid_and_adaptive_soft_objects_soft(contact_tab
         assert entry(contact_table, "adaptive", st)["classified_rigid"] == 0.0
 
 
-@pytest.mark.xfail(strict=True, reason="mean |angle error| over the 8 conditions and both joints measured "
-                                       "2.03 deg (MCP 1.62, PIP 2.45), above 2 deg (adaptive soft6/soft3 PIP)")
 def test_mean_abs_angle_error_over_conditions_within_2deg(contact_table):
     errs = [abs(entry(contact_table, g, st)[j]) for g in GRASPS for st in STIFFNESSES for j in ("mcp_err", "pip_err")]
     assert len(errs) == 16
@@ -247,9 +236,10 @@ def test_r_prox_0_1_is_worse_than_r_prox_0_4_for_every_r_dist(threshold_heatmap)
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "the paper finds S_load 1-3 N/mm does not change the results; measured: at S_load 1.0 and 1.5 N/mm every "
-    "adaptive grasp is typed distal-only (grasp type 0 %, PIP error changes by 41-42 deg), because the global "
-    "slope 75 ms after a proximal contact is 1.5-2 N/mm (the SEA stretches alone until the PIP breaks away)"))
+    "the paper finds S_load 1-3 N/mm does not change the results; measured: 1.5-3 N/mm give identical results, "
+    "but at 1.0 N/mm every adaptive grasp is typed distal-only (PIP error changes by ~40 deg), because the "
+    "global slope 75 ms after a proximal contact is 1.0-1.35 N/mm (the SEA stretches alone for ~1.1 N until "
+    "the PIP breaks away)"))
 def test_s_load_between_1_and_3_N_per_mm_keeps_the_grasp_type(threshold_heatmap):
     sweep = threshold_heatmap["summary"]["s_load_sweep_N_per_mm"]
     bad = {(k, sl): c["grasp_type_correct"] for k, v in sweep.items() for sl, c in v.items()

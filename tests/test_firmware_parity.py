@@ -48,7 +48,7 @@ def bits(est_list: List[Estimates]) -> np.ndarray:
 # ----------------------------------------------------------------------------- (a) golden traces
 def test_golden_traces_cover_every_case_and_stay_small():
     names = {p.stem for p in GOLDEN_FILES}
-    want = {"free_flexion", "disturbance_extension", "faults"} | {
+    want = {"free_flexion", "disturbance_extension", "faults", "soft3_distal_search_to_target"} | {
         f"table3_{g}_{s}" for g in ("adaptive", "distal_only") for s in ("rigid", "soft12", "soft6", "soft3")}
     assert want <= names
     assert max(p.stat().st_size for p in GOLDEN_FILES) < 100_000
@@ -71,6 +71,7 @@ def test_golden_trace_gives_the_same_events_states_duties_and_estimates(path):
     ("table3_adaptive_rigid", [Event.STARTED, Event.CONTACT_CROSSING, Event.PROXIMAL_CONTACT, Event.DISTAL_CONTACT,
                                Event.RIGID, Event.TARGET_REACHED]),
     ("disturbance_extension", [Event.PRELOADED, Event.FORCED_EXTENSION]),
+    ("soft3_distal_search_to_target", [Event.PROXIMAL_CONTACT, Event.TARGET_REACHED]),
     ("faults", [Event.FAULT_ADC_RANGE, Event.FAULT_ENCODER_JUMP, Event.FAULT_TICK_GAP]),
 ])
 def test_golden_traces_exercise_the_intended_paths_and_the_estimates_are_bit_identical(name, expect):

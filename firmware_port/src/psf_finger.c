@@ -302,7 +302,14 @@ static float distal_search(psf_finger_t *f, float t, float x, int32_t tick, psf_
             d_pip = (f->est.x_dc - f->est.x_pc) - (f->est.t_dc - f->est.t_pc) / f->tab->k_t;
             f->est.q2 = psf_utable_lookup(&f->tab->q2_free, f->est.x_pc) + psf_pip_inverse(f->tab, d_pip);
             start_loading(f, tick);
+            return th->duty_close;
         }
+    }
+    if (t >= th->target_tension) {
+        /* a soft object can bend the profile too gently for R_dist: never squeeze past the target */
+        emit(out, tick, PSF_EV_TARGET_REACHED);
+        enter(f, PSF_HOLD, tick);
+        return 0.0f;
     }
     return th->duty_close;
 }

@@ -40,6 +40,11 @@ def main() -> None:
                              TABLE_III_THRESHOLDS, seed=0, extra_ticks_after_terminal=100)
             traces.append(from_episode(ep, TABLE_III_THRESHOLDS, name=f"table3_{g}_{s}"))
 
+    # a soft object whose distal contact stays below R_dist: the search ends at the target tension
+    ep = run_episode({"obj": "adaptive", "stiffness": "soft3", "randomise": True, "sensor_noise": True}, tables,
+                     TABLE_III_THRESHOLDS, seed=1, extra_ticks_after_terminal=100)
+    traces.append(from_episode(ep, TABLE_III_THRESHOLDS, name="soft3_distal_search_to_target"))
+
     def push(env, tick):  # fingertip push toward extension, as experiments/disturbance.py
         if 1000 <= tick < 1300:
             env.apply_fingertip_force(0.5 * min(1.0, (tick - 999) / 20))
