@@ -111,7 +111,9 @@ class Thresholds:
     rigid_eval_tension: float = 20.0  # N above the distal contact by which a rigid slope must have shown
     target_tension: float = 40.0  # N: loading target (paper's Table III test loads to 40 N)
     halt_on_soft: bool = True  # the paper's algorithm; Table III's test loads soft objects to 40 N too
-    blank_excursion: float = 3.0e-3  # m: no contact search before the finger has left its stops
+    # m: no contact search before the finger has left its stops and the break-away transient (which
+    # peaks at ~0.45 N RMSE near 2.7 mm of excursion) has passed
+    blank_excursion: float = 4.0e-3
     duty_close: float = 1.0  # motor duty while flexing and loading
     duty_preload: float = 0.3
     duty_open: float = -1.0

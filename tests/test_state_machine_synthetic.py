@@ -468,11 +468,12 @@ def test_rmse_comparison_is_strict_at_a_custom_r_prox(factor, fires):
 
 
 def test_no_contact_search_before_the_blank_excursion():
-    """A large step while x < 3 mm (the finger still on its stops) is ignored."""
-    s = step_stream(20, x_hold=2.0e-3)
+    """A large step before the blank excursion (the finger leaving its stops) is ignored."""
+    blank = Thresholds().blank_excursion
+    s = step_stream(20, x_hold=blank - 1.0e-3)
     run = drive(s, stop_at_terminal=False)
     assert Event.CONTACT_CROSSING not in run.kinds()
-    s = step_stream(20, x_hold=3.5e-3)
+    s = step_stream(20, x_hold=blank + 0.5e-3)
     assert Event.CONTACT_CROSSING in drive(s, stop_at_terminal=False).kinds()
 
 
