@@ -14,7 +14,7 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from policies.coordinator import N, HandOutput
+from policies.coordinator import N, HandOutput, per_channel_tables
 from policies.reference_tables import FingerTables, UniformTable
 from policies.state_machine import Command, Estimates, Event, State, Thresholds, TickOutput
 
@@ -125,9 +125,7 @@ class FirmwareHandCoordinator:
     def __init__(self, tables: FingerTables | Sequence[FingerTables], calibrations: Sequence[Tuple[float, float]],
                  metres_per_count: float, thresholds: Thresholds = Thresholds(), cmc_gain: float = 0.01,
                  cmc_max_duty: float = 1.0) -> None:
-        tabs = list(tables) if isinstance(tables, (list, tuple)) else [tables] * N
-        if len(tabs) != N or len(calibrations) != N:
-            raise ValueError(f"the hand has {N} PSF channels")
+        tabs = per_channel_tables(tables, calibrations)
         self._tabs = [CTables(t) for t in tabs]
         self._th = c_thresholds(thresholds)
         self._cfg = ffi.new("psf_hand_config_t *")

@@ -36,6 +36,15 @@ CONTACTS = (Event.PROXIMAL_CONTACT, Event.DISTAL_CONTACT)
 LEAVES = (State.FAULT, State.IDLE, State.RELEASE)
 
 
+def per_channel_tables(tables: FingerTables | Sequence[FingerTables],
+                       calibrations: Sequence[Tuple[float, float]]) -> List[FingerTables]:
+    """One table set per PSF channel (a single set serves all), checked against the calibrations."""
+    tabs = list(tables) if isinstance(tables, (list, tuple)) else [tables] * N
+    if len(tabs) != N or len(calibrations) != N:
+        raise ValueError(f"the hand has {N} PSF channels")
+    return tabs
+
+
 @dataclass
 class HandOutput:
     fingers: List[TickOutput]
@@ -50,9 +59,7 @@ class HandCoordinator:
     def __init__(self, tables: FingerTables | Sequence[FingerTables], calibrations: Sequence[Tuple[float, float]],
                  metres_per_count: float, thresholds: Thresholds = Thresholds(), cmc_gain: float = 0.01,
                  cmc_max_duty: float = 1.0) -> None:
-        tabs = list(tables) if isinstance(tables, (list, tuple)) else [tables] * N
-        if len(tabs) != N or len(calibrations) != N:
-            raise ValueError(f"the hand has {N} PSF channels")
+        tabs = per_channel_tables(tables, calibrations)
         self.fingers = [FingerStateMachine(tabs[i], calibrations[i][0], calibrations[i][1], metres_per_count,
                                            thresholds) for i in range(N)]
         self.cmc_gain = F32(cmc_gain)

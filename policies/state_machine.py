@@ -258,9 +258,8 @@ class FingerStateMachine:
             ev.append((tick, fault))
         if self.state == State.FAULT:
             if command == Command.STOP:
-                self.reset()
-                self.last_tick, self.last_counts = tick, counts
-            return TickOutput(self.F(0.0), State.FAULT if self.state == State.FAULT else self.state, ev)
+                self._stop(tick, counts)
+            return TickOutput(self.F(0.0), self.state, ev)
 
         t = self.cal_a * self.F(code) + self.cal_b
         x = self.F(counts) * self.mpc
@@ -268,8 +267,7 @@ class FingerStateMachine:
 
         # ---- commands and pause
         if command == Command.STOP:
-            self.reset()
-            self.last_tick, self.last_counts = tick, counts
+            self._stop(tick, counts)
             return TickOutput(self.F(0.0), self.state, ev)
         if command == Command.OPEN:
             self.state = State.RELEASE
@@ -315,6 +313,11 @@ class FingerStateMachine:
                 duty = self.F(th.duty_open)
         # PAUSED, IDLE, HALTED_UNSTABLE: motor off (the gearbox holds the spool)
         return TickOutput(duty, self.state, ev)
+
+    def _stop(self, tick: int, counts: int) -> None:
+        """STOP: back to IDLE with fresh buffers, keeping this tick as the input-continuity reference."""
+        self.reset()
+        self.last_tick, self.last_counts = tick, counts
 
     def set_preload(self, tension: float) -> None:
         """Target tension [N] of the PRELOAD command (e.g. 2.5 N before a blind sweep)."""

@@ -389,6 +389,14 @@ static void watch_disturbance(psf_finger_t *f, float t, int32_t tick, psf_tick_o
     }
 }
 
+/* STOP: back to IDLE with fresh buffers, keeping this tick as the input-continuity reference */
+static void stop(psf_finger_t *f, int32_t tick, int32_t counts)
+{
+    psf_finger_reset(f);
+    f->last_tick = tick;
+    f->last_counts = counts;
+}
+
 void psf_finger_step(psf_finger_t *f, int32_t code, int32_t counts, int32_t tick, psf_command_t command,
                      bool pause, psf_tick_out_t *out)
 {
@@ -419,9 +427,7 @@ void psf_finger_step(psf_finger_t *f, int32_t code, int32_t counts, int32_t tick
     }
     if (f->state == PSF_FAULT) {
         if (command == PSF_CMD_STOP) {
-            psf_finger_reset(f);
-            f->last_tick = tick;
-            f->last_counts = counts;
+            stop(f, tick, counts);
         }
         out->duty = 0.0f;
         out->state = f->state;
@@ -435,9 +441,7 @@ void psf_finger_step(psf_finger_t *f, int32_t code, int32_t counts, int32_t tick
 
     /* ---- commands and pause */
     if (command == PSF_CMD_STOP) {
-        psf_finger_reset(f);
-        f->last_tick = tick;
-        f->last_counts = counts;
+        stop(f, tick, counts);
         out->duty = 0.0f;
         out->state = f->state;
         return;
