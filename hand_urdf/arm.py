@@ -1,7 +1,8 @@
 """The arm the hand rides on: Rainbow Robotics' RB5-850 (the paper's arm) as a primitive-shape URDF.
 
-Pure numpy/stdlib; imports no pybullet (DESIGN.md). This module is the arm's *description* only: the
-merge of hand and arm into one multibody is not here.
+Pure numpy/stdlib; imports no pybullet (DESIGN.md). This module is the arm's description and the
+merge of arm and hand into one multibody (:func:`arm_hand_urdf`, file ``rb5_850_hand.urdf``): the hand's
+palm fixed to the flange through a short wrist adapter (:class:`HandMount`, transform documented there).
 
 Sources (Rainbow Robotics' public ``RainbowRobotics/rbpodo_ros2`` repository, ``rbpodo_description``,
 snapshot c1f1cf7cbab7719823bd4e911274ce7babbbbfcc; the rb5_850e files date from its initial commit):
@@ -231,6 +232,121 @@ def arm_urdf(arm: ArmParams = DEFAULT_ARM) -> str:
         f'    <parent link="{arm.joints[-1].child}"/><child link="flange"/>',
         f'    <origin xyz="{_v(arm.flange_xyz)}" rpy="{_v(arm.flange_rpy)}"/>',
         "  </joint>",
+        "</robot>",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------------ the hand on the arm
+
+ARM_HAND_URDF_NAME = "rb5_850_hand.urdf"
+
+ADAPTER_SOURCE = ("ours, plausible: an aluminium (2700 kg/m^3) disc of the 63 mm diameter of an ISO 9409-1 "
+                  "50 mm-bolt-circle tool flange, 15 mm thick: 0.126 kg")
+
+
+@dataclass(frozen=True)
+class HandMount:
+    """The wrist adapter between the flange and the hand's palm, and the mount transform.
+
+    Frames: the flange frame F (``flange`` link; the tool axis is F's -y), the adapter frame A (link
+    ``wrist_adapter``, coincident with F), the palm frame P (``palm``: x toward the fingers, z dorsal,
+    origin at the wrist). The adapter is a cylinder along -y_F from the flange face to the wrist; the
+    palm's origin sits on the tool axis at ``length`` beyond the flange:
+
+        p_P = (0, -length, 0) in F,   R_FP = Rz(-90 deg) = [[0, 1, 0], [-1, 0, 0], [0, 0, 1]]
+
+    i.e. x_P = -y_F (fingers along the tool axis), y_P = +x_F, z_P = +z_F: the palmar side (-z_P)
+    faces the flange's -z axis.
+    """
+
+    length: float = 0.015     # [m] flange face to the wrist (palm origin), along -y_F
+    radius: float = 0.0315    # [m] ISO 9409-1-50 flange disc (63 mm)
+    mass: float = 0.126       # [kg] pi r^2 L * 2700 kg/m^3, see ADAPTER_SOURCE
+    rpy: Tuple[float, float, float] = (0.0, 0.0, -math.pi / 2.0)   # R_FP as URDF roll-pitch-yaw
+    source: str = ADAPTER_SOURCE
+
+    @property
+    def xyz(self) -> Tuple[float, float, float]:
+        """Palm origin in the flange frame [m]."""
+        return (0.0, -self.length, 0.0)
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """R_FP (3, 3): palm axes (columns) in the flange frame."""
+        roll, pitch, yaw = self.rpy
+        return _rot((0, 0, 1), yaw) @ _rot((0, 1, 0), pitch) @ _rot((1, 0, 0), roll)
+
+
+DEFAULT_MOUNT = HandMount()
+
+
+def palm_pose(q: Sequence[float], arm: ArmParams = DEFAULT_ARM,
+              mount: HandMount = DEFAULT_MOUNT) -> Tuple[np.ndarray, np.ndarray]:
+    """Forward kinematics of the merged body: the palm frame's origin [m] and rotation (3, 3) in the base
+    frame, for arm joint angles ``q`` (6,) [rad]."""
+    p, r = flange_pose(q, arm)
+    return p + r @ np.asarray(mount.xyz), r @ mount.rotation
+
+
+def _robot_body(text: str) -> Tuple[List[str], List[str]]:
+    """Split a generated URDF text into (material lines, every other element line) between <robot> and
+    </robot>; the header and the comments are dropped."""
+    lines = text.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("<robot"))
+    end = max(i for i, line in enumerate(lines) if line.strip() == "</robot>")
+    body = [line for line in lines[start + 1:end] if not line.strip().startswith("<!--")]
+    materials = [line for line in body if line.strip().startswith("<material")]
+    return materials, [line for line in body if not line.strip().startswith("<material")]
+
+
+def arm_hand_urdf(hand_text: str, arm: ArmParams = DEFAULT_ARM, mount: HandMount = DEFAULT_MOUNT) -> str:
+    """One multibody: the RB5-850 of :func:`arm_urdf` with the hand of ``hand_text`` (the text of
+    ``urdf_builder.hand_urdf()``, spliced in unchanged, so a change of the hand's parameters reaches this
+    file on regeneration) fixed to its flange through the wrist adapter of ``mount``.
+
+    Links and joints keep their names: link0..link6, ``flange`` and base..wrist3 from the arm, ``palm``,
+    ``index_mcp`` ... ``thumb_ip``, ``*_pad`` from the hand; new: link ``wrist_adapter`` and the fixed
+    joints ``adapter_joint`` (flange -> wrist_adapter) and ``wrist_mount`` (wrist_adapter -> palm).
+    """
+    arm_materials, arm_body = _robot_body(arm_urdf(arm))
+    hand_materials, hand_body = _robot_body(hand_text)
+    arm_names = {line.split('"')[1] for line in arm_materials}
+    clash = [line for line in hand_materials if line.split('"')[1] in arm_names]
+    if clash:
+        raise ValueError(f"hand and arm URDFs both define materials {clash}")
+    ixx, iyy, izz, *_ = _cylinder_inertia(mount.mass, mount.radius, mount.length)
+    # the cylinder's local z turned onto the link's y: its ixx/izz swap places about the link frame
+    shape = (f'<origin xyz="0 {_f(-mount.length / 2.0)} 0" rpy="{_v(_ALONG_Y)}"/>'
+             f'<geometry><cylinder radius="{_f(mount.radius)}" length="{_f(mount.length)}"/></geometry>')
+    adapter = [
+        '  <link name="wrist_adapter">',
+        "    <inertial>",
+        f'      <origin xyz="0 {_f(-mount.length / 2.0)} 0" rpy="0 0 0"/>',
+        f'      <mass value="{_f(mount.mass)}"/>',
+        f'      <inertia ixx="{_f(ixx)}" ixy="0" ixz="0" iyy="{_f(izz)}" iyz="0" izz="{_f(iyy)}"/>',
+        "    </inertial>",
+        f'    <visual>{shape}<material name="joint"/></visual>',
+        f"    <collision>{shape}</collision>",
+        "  </link>",
+        '  <joint name="adapter_joint" type="fixed">',
+        '    <parent link="flange"/><child link="wrist_adapter"/>',
+        '    <origin xyz="0 0 0" rpy="0 0 0"/>',
+        "  </joint>",
+        '  <joint name="wrist_mount" type="fixed">',
+        '    <parent link="wrist_adapter"/><child link="palm"/>',
+        f'    <origin xyz="{_v(mount.xyz)}" rpy="{_v(mount.rpy)}"/>',
+        "  </joint>",
+    ]
+    lines = [
+        '<?xml version="1.0"?>',
+        "<!-- generated by `python -m hand_urdf` from hand_urdf/arm.py (arm_hand_urdf) and "
+        "hand_urdf/params.py: do not edit -->",
+        f"<!-- RB5-850 (kinematics and link1-6 inertials from {arm.source}) with the tendon-driven hand on "
+        f"its flange; wrist adapter: {mount.source} -->",
+        '<robot name="rb5_850_hand">',
+        *arm_materials, *hand_materials, *arm_body, *adapter, *hand_body,
         "</robot>",
         "",
     ]

@@ -19,7 +19,7 @@ import math
 from pathlib import Path
 from typing import Iterable, List, Sequence, Tuple
 
-from .arm import ARM_URDF_NAME, arm_urdf
+from .arm import ARM_HAND_URDF_NAME, ARM_URDF_NAME, arm_hand_urdf, arm_urdf
 from .params import DEFAULT_HAND, FingerParams, HandParams, ThumbParams
 
 URDF_DIR = Path(__file__).resolve().parent / "urdf"
@@ -203,6 +203,8 @@ def generated_files(hand: HandParams = DEFAULT_HAND) -> dict[str, str]:
     files["finger_thumb.urdf"] = thumb_module_urdf(hand)
     files["hand.urdf"] = hand_urdf(hand)
     files[ARM_URDF_NAME] = arm_urdf()  # the RB5-850 the hand rides on (hand_urdf/arm.py)
+    # arm + hand as one multibody, built from the hand text above (so a hand change reaches it)
+    files[ARM_HAND_URDF_NAME] = arm_hand_urdf(files["hand.urdf"])
     return files
 
 
