@@ -65,6 +65,35 @@ def check_routing_friction(value: object) -> float:
     return mu
 
 
+def digit_constants(digit: FingerParams | ThumbParams, hand: HandParams, preload: SpringPreload | None
+                    ) -> Tuple[Tuple[float, float], Tuple[float, float], Tuple[float, float]]:
+    """Per-joint constants of a digit's (q1, q2) slots: (spring zero [rad], viscous damping [N*m*s/rad],
+    point-mass inertia about the joint [kg*m^2]).
+
+    The spring zero is ``q_init - preload`` (eq. (4)): a finger's from its :class:`SpringPreload`, the
+    thumb's from ``ThumbParams.ip_preload_deg`` (slot 2 is a placeholder there: the thumb has no second
+    joint, its torque stays 0). The inertia (MCP: both phalanges, PIP: the distal one with its pad; the
+    thumb IP: distal phalanx and pad as ThumbEnergy and the URDF builder place them) sets the stop band's
+    damping. Shared by :class:`PsfModule` and :class:`envs.tendon_bank.TendonBank`.
+    """
+    q0 = digit.initial_angle
+    if isinstance(digit, ThumbParams):
+        pad = hand.pad
+        pad_len = digit.distal_length * (1.0 - pad.start_fraction)
+        pad_u, pad_v = digit.distal_length - pad_len / 2.0, digit.thickness / 2.0 + pad.thickness / 2.0
+        inertia = (digit.distal_mass * (digit.distal_length / 2.0) ** 2 + pad.mass * (pad_u ** 2 + pad_v ** 2), 0.0)
+        return (q0 - digit.ip_preload_deg * math.pi / 180.0, q0), (digit.ip_damping, 0.0), inertia
+    inert = [0.0, 0.0]
+    for link, mass, (cu, cv) in phalanx_masses(digit, hand.pad):
+        if link == 1:
+            inert[1] += mass * (cu * cu + cv * cv)
+            pu = digit.proximal_length + cu
+            inert[0] += mass * (pu * pu + cv * cv)
+        else:
+            inert[0] += mass * (cu * cu + cv * cv)
+    return (q0 - preload.mcp, q0 - preload.pip), (digit.mcp_damping, digit.pip_damping), (inert[0], inert[1])
+
+
 class PsfModule:
     """Tendon, SEA, motor and sensors of one digit (a finger or the thumb IP) whose body is already loaded
     in ``sim``.
@@ -102,35 +131,16 @@ class PsfModule:
         self.routing_friction = routing_friction
         idx = sim.joint_indices(body)
         links = sim.link_indices(body)
-        q0 = digit.initial_angle
+        self._spring_zero, self._damping, inertia = digit_constants(digit, hand, preload)
         if self.is_thumb:
             self.joints = [idx[f"{prefix}_ip"], idx[f"{prefix}_pad"]]
             self._tendon_joints = self.joints[:1]
             self.proximal_link: int | None = None
-            # spring zero [rad]: slot 2 is a placeholder (the thumb has no second joint, its torque stays 0)
-            self._spring_zero = (q0 - digit.ip_preload_deg * math.pi / 180.0, q0)
-            self._damping = (digit.ip_damping, 0.0)
-            # distal phalanx and pad as ThumbEnergy and the URDF builder place them (point masses, IP frame)
-            pad = hand.pad
-            pad_len = digit.distal_length * (1.0 - pad.start_fraction)
-            pad_u, pad_v = digit.distal_length - pad_len / 2.0, digit.thickness / 2.0 + pad.thickness / 2.0
-            inertia = [digit.distal_mass * (digit.distal_length / 2.0) ** 2 + pad.mass * (pad_u ** 2 + pad_v ** 2),
-                       0.0]
         else:
             self.joints = [idx[f"{prefix}_mcp"], idx[f"{prefix}_pip"], idx[f"{prefix}_pad"]]
             self._tendon_joints = self.joints[:2]
             self.proximal_link = links[f"{prefix}_proximal"]
-            self._spring_zero = (q0 - preload.mcp, q0 - preload.pip)
-            self._damping = (digit.mcp_damping, digit.pip_damping)
-            # point-mass inertia about each joint (MCP: both phalanges, PIP: the distal one with its pad)
-            inertia = [0.0, 0.0]
-            for link, mass, (cu, cv) in phalanx_masses(digit, hand.pad):
-                if link == 1:
-                    inertia[1] += mass * (cu * cu + cv * cv)
-                    pu = digit.proximal_length + cu
-                    inertia[0] += mass * (pu * pu + cv * cv)
-                else:
-                    inertia[0] += mass * (cu * cu + cv * cv)
+        q0 = digit.initial_angle
         self._n = len(self._tendon_joints)  # tendon joints the body has: 2 (finger) or 1 (thumb IP)
         self._slots = range(self._n)
         # the joint limits as the engine has them (URDF): extension stop and RoM [rad]

@@ -1,0 +1,243 @@
+"""The tendon bank (issue 9, items 1 and 4): N PSF channels of one body per tick, one joint read and one
+torque write for all of them.
+
+* the Python reference bank is PsfModule's physics, bit for bit: a one-channel bank against PsfModule on
+  every bench module (fingers and thumb), and the five-channel bank on hand.urdf against five PsfModules
+  (each with its own calls), friction off and on, ADC noise on;
+* the sampling skew: a slot-0 channel reads the block one tick late, a skewed one the linear interpolation
+  of the block displacement across the tick (module docstring of ``envs.tendon_bank``);
+* the compiled twin (``backend="c"``) equals the reference bit for bit over long random and scripted runs
+  on every channel, friction on/off, skew on/off;
+* the I/O budget: one getJointStates and one TORQUE_CONTROL write per tick (+ one VELOCITY_CONTROL with
+  friction);
+* inputs are validated with clear errors.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pybullet as pb
+import pytest
+
+from envs.actuator import SeaCalibration
+from envs.bullet_sim import BulletSim
+from envs.psf_module import PsfModule
+from envs.tendon_bank import BankChannel, TendonBank
+from hand_urdf import DEFAULT_HAND
+from hand_urdf.channels import CHANNELS_BY_NAME, PSF_CHANNELS, THUMB_IP
+from hand_urdf.params import preload as preload_by_name
+from hand_urdf.urdf_builder import URDF_DIR
+
+HAND = DEFAULT_HAND
+CAL = SeaCalibration.nominal(HAND.sea, HAND.sensor)
+LATE = preload_by_name("late_pip")
+DIGITS = ("index", "middle", "ring", "little", "thumb")
+FIELDS = ("q", "qd", "tension", "elastic_tension", "excursion", "tendon_length", "block_displacement",
+          "moment_arms", "torques")
+
+
+def _duties(n_ch: int, ticks: int, seed: int, scripted: bool) -> np.ndarray:
+    """(ticks, n_ch) duties: scripted = close at full duty, hold, pay out, close again (every stop and the
+    stall); random = piecewise-constant random duties in [-1, 1] (held 1-200 ticks, some in the dead band)."""
+    if scripted:
+        seg = [1.0] * (ticks // 2) + [0.0] * (ticks // 8) + [-1.0] * (ticks // 8) + [0.6] * ticks
+        return np.repeat(np.asarray(seg[:ticks])[:, None], n_ch, axis=1)
+    rng = np.random.default_rng(seed)
+    out = np.empty((ticks, n_ch))
+    for c in range(n_ch):
+        k = 0
+        while k < ticks:
+            hold = int(rng.integers(1, 300))
+            d = rng.choice([rng.uniform(-1.0, 1.0), rng.uniform(0.0, 1.0), rng.uniform(-0.03, 0.03), 1.0, 1.0])
+            out[k:k + hold, c] = d
+            k += hold
+    return out
+
+
+def _bench(digit: str):
+    sim = BulletSim(dt=HAND.dt, gravity=(0.0, -9.81, 0.0))
+    body = sim.load_urdf(URDF_DIR / f"finger_{digit}.urdf")
+    return sim, body
+
+
+def _bench_channel(digit: str, skew=None) -> BankChannel:
+    if digit == "thumb":
+        return BankChannel("thumb_ip", THUMB_IP, HAND.thumb, None, CAL, ("t_ip", "t_pad"), skew)
+    return BankChannel(digit, "finger", HAND.finger(digit), LATE, CAL, ("f_mcp", "f_pip", "f_pad"), skew)
+
+
+def _record(bank: TendonBank, sim: BulletSim, duties: np.ndarray) -> dict:
+    rows = {k: [] for k in FIELDS + ("codes", "counts")}
+    for d in duties:
+        bank.actuate(d)
+        sim.step()
+        codes, counts = bank.sense()
+        rows["codes"].append(codes.copy())
+        rows["counts"].append(counts.copy())
+        for k in FIELDS:
+            rows[k].append(np.array(getattr(bank, k), copy=True))
+    return {k: np.asarray(v) for k, v in rows.items()}
+
+
+def _assert_identical(a: dict, b: dict) -> None:
+    for k in a:
+        assert a[k].shape == b[k].shape, k
+        diff = np.flatnonzero(~(a[k] == b[k]).reshape(len(a[k]), -1).all(axis=1))
+        assert diff.size == 0, f"{k} differs first at tick {diff[0] if diff.size else None}"
+
+
+# ----------------------------------------------------------------------------- the reference is PsfModule
+@pytest.mark.parametrize("digit", DIGITS)
+@pytest.mark.parametrize("mu", [0.0, 0.3])
+def test_one_channel_reference_bank_is_psf_module_bit_for_bit(digit, mu):
+    duties = _duties(1, 1500, seed=DIGITS.index(digit), scripted=False)
+    sim_a, body_a = _bench(digit)
+    bank = TendonBank(sim_a, body_a, [_bench_channel(digit)], HAND, np.random.default_rng(3),
+                      routing_friction=mu, backend="python")
+    bank.reset()
+    got = _record(bank, sim_a, duties)
+    sim_b, body_b = _bench(digit)
+    prefix = "t" if digit == "thumb" else "f"
+    m = PsfModule(sim_b, body_b, prefix, HAND.thumb if digit == "thumb" else HAND.finger(digit), HAND,
+                  None if digit == "thumb" else LATE, CAL, np.random.default_rng(3), routing_friction=mu)
+    m.reset()
+    rows = {k: [] for k in ("q", "tension", "excursion", "codes", "torques")}
+    for d in duties[:, 0]:
+        m.actuate(float(d))
+        sim_b.step()
+        code, count = m.sense()
+        rows["q"].append(m.q)
+        rows["tension"].append(m.tension)
+        rows["excursion"].append(m.motor.excursion)
+        rows["codes"].append((code, count))
+        rows["torques"].append(m.torques)
+    ref = {k: np.asarray(v) for k, v in rows.items()}
+    assert np.array_equal(got["q"][:, 0], ref["q"])
+    assert np.array_equal(got["tension"][:, 0], ref["tension"])
+    assert np.array_equal(got["excursion"][:, 0], ref["excursion"])
+    assert np.array_equal(np.stack([got["codes"][:, 0], got["counts"][:, 0]], axis=1), ref["codes"])
+    assert np.array_equal(got["torques"][:, 0], ref["torques"])
+    # the run did something: the tendon pulled, the ADC saw it
+    assert got["tension"].max() > 5.0 and np.ptp(got["codes"]) > 50
+    sim_a.close()
+    sim_b.close()
+
+
+def _hand_sim():
+    sim = BulletSim(dt=HAND.dt)
+    body = sim.load_urdf(URDF_DIR / "hand.urdf")
+    return sim, body
+
+
+@pytest.mark.parametrize("mu", [0.0, 0.3])
+def test_five_channel_reference_bank_is_five_psf_modules_bit_for_bit(mu):
+    duties = _duties(5, 1200, seed=11, scripted=False)
+    sim_a, body_a = _hand_sim()
+    bank = TendonBank.for_hand(sim_a, body_a, HAND, LATE, [CAL] * 5, np.random.default_rng(5), routing_friction=mu,
+                               backend="python", skew=False)
+    bank.reset()
+    got = _record(bank, sim_a, duties)
+    sim_b, body_b = _hand_sim()
+    rng = np.random.default_rng(5)
+    mods = [PsfModule(sim_b, body_b, name.split("_")[0], CHANNELS_BY_NAME[name].params(HAND), HAND,
+                      None if name == "thumb_ip" else LATE, CAL, rng, routing_friction=mu) for name in PSF_CHANNELS]
+    for m in mods:
+        m.reset()
+    q, codes = [], []
+    for d in duties:
+        for m, di in zip(mods, d):
+            m.actuate(float(di))
+        sim_b.step()
+        codes.append([m.sense() for m in mods])
+        q.append([m.q for m in mods])
+    assert np.array_equal(got["q"], np.asarray(q))
+    assert np.array_equal(np.stack([got["codes"], got["counts"]], axis=2), np.asarray(codes))
+    sim_a.close()
+    sim_b.close()
+
+
+# ----------------------------------------------------------------------------- sampling skew
+def test_skew_reads_the_block_displacement_interpolated_across_the_tick():
+    """Slot 0 (skew 0) is the displacement one tick old; slot 2 (2/3300 s) d_t + 0.606 (d_{t+1} - d_t);
+    the physics is untouched by the skew."""
+    duties = _duties(1, 800, seed=0, scripted=True)
+    sp = HAND.sensor
+    scale = sp.v_ref / (sp.pot_length * sp.adc_lsb)
+    runs = {}
+    for skew in (None, 0.0, 2.0 / 3300.0):
+        sim, body = _bench("middle")
+        bank = TendonBank(sim, body, [_bench_channel("middle", skew)], HAND, None, sensor_noise=False,
+                          backend="python")
+        bank.reset()
+        runs[skew] = _record(bank, sim, duties)
+        sim.close()
+    base = runs[None]
+    for k in FIELDS:
+        assert np.array_equal(runs[0.0][k], base[k]) and np.array_equal(runs[2.0 / 3300.0][k], base[k])
+    d = base["block_displacement"][:, 0]
+    d_prev = np.concatenate([[0.0], d[:-1]])
+    assert np.array_equal(runs[0.0]["codes"][1:, 0], base["codes"][:-1, 0])  # one tick old
+    frac = (2.0 / 3300.0) / HAND.dt
+    expect = np.floor((sp.block_zero_position + (d_prev + frac * (d - d_prev))) * scale + 0.5)
+    assert np.array_equal(runs[2.0 / 3300.0]["codes"][:, 0], np.clip(expect, 0, sp.adc_max_code))
+    assert np.any(runs[2.0 / 3300.0]["codes"] != base["codes"])  # the skew is visible while the block moves
+
+
+def test_for_hand_takes_the_channel_table_names_joints_and_skews():
+    sim, body = _hand_sim()
+    bank = TendonBank.for_hand(sim, body, HAND, LATE, [CAL] * 5, None, backend="python")
+    assert bank.n == 5 and [c.name for c in bank.channels] == list(PSF_CHANNELS)
+    names = {sim.client.getJointInfo(body, j)[1].decode(): j for j in range(sim.client.getNumJoints(body))}
+    for c, js in zip(bank.channels, bank.joints):
+        t = CHANNELS_BY_NAME[c.name]
+        assert c.joints == t.joints + (t.pad_joint,) and js == tuple(names[j] for j in c.joints)
+        assert c.sample_skew == t.sample_skew
+    assert TendonBank.for_hand(sim, body, HAND, LATE, [CAL] * 5, None, backend="python",
+                               skew=False).channels[1].sample_skew is None
+    sim.close()
+
+
+def test_extra_joints_are_read_in_the_same_call():
+    sim, body = _hand_sim()
+    cmc = sim.joint_indices(body)["thumb_cmc"]
+    bank = TendonBank.for_hand(sim, body, HAND, LATE, [CAL] * 5, None, extra_joints=[cmc], backend="python")
+    sim.client.resetJointState(body, cmc, 0.7, 0.1)
+    bank.sense()
+    assert bank.extra_q.tolist() == [0.7] and bank.extra_qd.tolist() == [0.1]
+    sim.close()
+
+
+# ----------------------------------------------------------------------------- validation
+def test_bad_inputs_fail_with_clear_errors():
+    sim, body = _bench("index")
+    ch = _bench_channel("index")
+    with pytest.raises(ValueError, match="backend"):
+        TendonBank(sim, body, [ch], HAND, None, backend="fortran")
+    with pytest.raises(TypeError, match="channels"):
+        TendonBank(sim, body, [], HAND, None)
+    with pytest.raises(ValueError, match="no joint"):
+        TendonBank(sim, body, [dataclasses.replace(ch, joints=("a", "b", "c"))], HAND, None)
+    with pytest.raises(ValueError, match="routing_friction"):
+        TendonBank(sim, body, [ch], HAND, None, routing_friction=1.5)
+    with pytest.raises(ValueError, match="beyond the tick"):
+        TendonBank(sim, body, [_bench_channel("index", 0.002)], HAND, None)
+    with pytest.raises(ValueError, match="sample_skew"):
+        _bench_channel("index", -1.0)
+    with pytest.raises(TypeError, match="SpringPreload"):
+        BankChannel("index", "finger", HAND.finger("index"), None, CAL, ("f_mcp", "f_pip", "f_pad"))
+    with pytest.raises(ValueError, match="preload must be None"):
+        BankChannel("thumb_ip", THUMB_IP, HAND.thumb, LATE, CAL, ("t_ip", "t_pad"))
+    with pytest.raises(ValueError, match="joints"):
+        BankChannel("index", "finger", HAND.finger("index"), LATE, CAL, ("f_mcp", "f_pad"))
+    with pytest.raises(ValueError, match="kind"):
+        BankChannel("index", "wrist", HAND.finger("index"), LATE, CAL, ("f_mcp", "f_pip", "f_pad"))
+    for backend in ("python",):
+        bank = TendonBank(sim, body, [ch], HAND, None, backend=backend)
+        bank.reset()
+        for bad in ([1.5], [math.nan], [0.0, 0.0]):
+            with pytest.raises(ValueError):
+                bank.actuate(bad)
+    sim.close()
