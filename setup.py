@@ -23,5 +23,6 @@ setup(
                             "include_dirs": ["firmware_port/include"],
                             "cflags": ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion",
                                        "-Wconversion", "-ffp-contract=off", "-fno-fast-math", "-fno-math-errno"]})],
-    cffi_modules=["firmware_port/_build_ffi.py:ffibuilder"],
+    # envs._bank._tendon_bank: the tendon bank's compiled plant math (libm; not part of the firmware core)
+    cffi_modules=["firmware_port/_build_ffi.py:ffibuilder", "envs/_build_bank.py:ffibuilder"],
 )

@@ -234,10 +234,119 @@ def test_bad_inputs_fail_with_clear_errors():
         BankChannel("index", "finger", HAND.finger("index"), LATE, CAL, ("f_mcp", "f_pad"))
     with pytest.raises(ValueError, match="kind"):
         BankChannel("index", "wrist", HAND.finger("index"), LATE, CAL, ("f_mcp", "f_pip", "f_pad"))
-    for backend in ("python",):
+    for backend in ("python", "c"):
         bank = TendonBank(sim, body, [ch], HAND, None, backend=backend)
         bank.reset()
         for bad in ([1.5], [math.nan], [0.0, 0.0]):
             with pytest.raises(ValueError):
                 bank.actuate(bad)
     sim.close()
+
+
+# ----------------------------------------------------------------------------- the compiled twin
+def test_compiled_hypot_is_pythons_math_hypot():
+    """CPython 3.11's compensated hypot, not libm's (they differ in the last bit on ~1 in 10^4 inputs of
+    this scale) and not sqrt(x^2 + y^2)."""
+    from envs._bank._tendon_bank import lib
+
+    rng = np.random.default_rng(0)
+    xs = rng.uniform(-0.1, 0.1, 200_000) * 10.0 ** rng.uniform(-4, 1, 200_000)
+    ys = rng.uniform(-0.1, 0.1, 200_000) * 10.0 ** rng.uniform(-4, 1, 200_000)
+    edge = [(0.0, 0.0), (0.0, -3.0), (5e-324, 1e-310), (1e300, 1e300), (math.inf, 1.0), (3.0, 4.0)]
+    for x, y in list(zip(xs.tolist(), ys.tolist())) + edge:
+        assert lib.tb_py_hypot(x, y) == math.hypot(x, y), (x, y)
+
+
+@pytest.mark.parametrize("digit", DIGITS)
+def test_compiled_tendon_path_is_tendon_path_bit_for_bit(digit):
+    """Every joint angle of the RoM +- 10 deg, the MCP branch switches and 1 ulp either side of them."""
+    from envs._bank._tendon_bank import ffi, lib
+    from hand_urdf.tendon import TendonPath
+
+    sim, body = _bench(digit)
+    bank = TendonBank(sim, body, [_bench_channel(digit)], HAND, None, backend="c")
+    c = bank._c._ch + 0  # a pointer to the channel
+    params = bank.channels[0].params
+    path = TendonPath(params)
+    rom = params.ip_rom if digit == "thumb" else params.mcp_rom
+    q1s = np.linspace(params.initial_angle - 0.17, rom + 0.17, 3001).tolist()
+    for s in path._switches:
+        q1s += [np.nextafter(s, -1.0), s, np.nextafter(s, 1.0)]
+    q2s = np.random.default_rng(1).uniform(params.initial_angle - 0.17, rom + 0.17, len(q1s)).tolist()
+    out = ffi.new("double[3]")
+    for q1, q2 in zip(q1s, q2s):
+        lib.tb_path(c, q1, q2, out, out + 1, out + 2)
+        assert tuple(out) == path(q1, 0.0 if digit == "thumb" else q2), (q1, q2)
+    sim.close()
+
+
+def _pair(make, duties):
+    """The same scene run by the reference and the compiled bank: their records."""
+    runs = []
+    for backend in ("python", "c"):
+        sim, bank = make(backend)
+        bank.reset()
+        runs.append(_record(bank, sim, duties))
+        sim.close()
+    return runs
+
+
+@pytest.mark.parametrize("digit", DIGITS)
+@pytest.mark.parametrize("mu,skew,scripted", [(0.0, None, False), (0.3, 1.0 / 3300.0, False), (0.0, 0.0, True),
+                                              (0.6, None, True)])
+def test_compiled_bank_is_the_reference_bit_for_bit_on_every_bench_channel(digit, mu, skew, scripted):
+    duties = _duties(1, 2500, seed=7 + DIGITS.index(digit), scripted=scripted)
+
+    def make(backend):
+        sim, body = _bench(digit)
+        return sim, TendonBank(sim, body, [_bench_channel(digit, skew)], HAND, np.random.default_rng(9),
+                               routing_friction=mu, backend=backend)
+
+    ref, got = _pair(make, duties)
+    _assert_identical(ref, got)
+    assert ref["tension"].max() > 5.0
+
+
+@pytest.mark.parametrize("mu,skew", [(0.0, True), (0.25, False)])
+def test_compiled_bank_is_the_reference_bit_for_bit_on_the_hand(mu, skew):
+    """Five channels on hand.urdf (with the thumb CMC as an extra joint), past a noise-block refill
+    (4096 ticks)."""
+    duties = _duties(5, 4300, seed=21, scripted=False)
+
+    def make(backend):
+        sim, body = _hand_sim()
+        cmc = sim.joint_indices(body)["thumb_cmc"]
+        return sim, TendonBank.for_hand(sim, body, HAND, LATE, [CAL] * 5, np.random.default_rng(4),
+                                        routing_friction=mu, extra_joints=[cmc], backend=backend, skew=skew)
+
+    ref, got = _pair(make, duties)
+    _assert_identical(ref, got)
+
+
+def test_the_compiled_extension_is_built_from_the_current_sources():
+    from envs._bank.cbank import extension_is_current
+
+    assert extension_is_current(), "rebuild: python -m pip install --no-deps --no-build-isolation -e ."
+
+
+def test_one_joint_read_and_one_torque_write_per_tick(monkeypatch):
+    calls = []
+    for name in ("getJointStates", "setJointMotorControlArray", "getJointState", "setJointMotorControl2"):
+        real = getattr(pb, name)
+
+        def spy(*a, _real=real, _name=name, **k):
+            calls.append((_name, a[2] if _name == "setJointMotorControlArray" else None))
+            return _real(*a, **k)
+
+        monkeypatch.setattr(pb, name, spy)
+    for backend in ("python", "c"):
+        for mu, expect in ((0.0, [pb.TORQUE_CONTROL]), (0.2, [pb.VELOCITY_CONTROL, pb.TORQUE_CONTROL])):
+            sim, body = _hand_sim()
+            bank = TendonBank.for_hand(sim, body, HAND, LATE, [CAL] * 5, None, routing_friction=mu, backend=backend)
+            bank.reset()
+            calls.clear()
+            bank.actuate([0.5] * 5)
+            sim.step()
+            bank.sense()
+            assert calls == [("setJointMotorControlArray", m) for m in expect] + [("getJointStates", None)]
+            sim.close()
