@@ -255,16 +255,19 @@ class HandMount:
     origin at the wrist). The adapter is a cylinder along -y_F from the flange face to the wrist; the
     palm's origin sits on the tool axis at ``length`` beyond the flange:
 
-        p_P = (0, -length, 0) in F,   R_FP = Rz(-90 deg) = [[0, 1, 0], [-1, 0, 0], [0, 0, 1]]
+        p_P = (0, -length, 0) in F,   R_FP = Rz(-90 deg) Rx(180 deg) = [[0, -1, 0], [-1, 0, 0], [0, 0, -1]]
 
-    i.e. x_P = -y_F (fingers along the tool axis), y_P = +x_F, z_P = +z_F: the palmar side (-z_P)
-    faces the flange's -z axis.
+    i.e. x_P = -y_F (fingers along the tool axis), y_P = -x_F, z_P = -z_F: the palmar side (-z_P)
+    faces the flange's +z axis. Why this of the four turns about the tool axis: with it the palm-down
+    and palm-sideways grasp poses in front of the arm have every joint well inside joint.yaml's
+    +-3.14 rad (measured: wrist1 0.9 rad, wrist3 0 / +-pi/2, max |q| 2.2-2.4 rad with the elbow up); with
+    the palmar side toward -z_F the same poses need wrist1 at -2.9 to -3.1 rad, at its limit.
     """
 
     length: float = 0.015     # [m] flange face to the wrist (palm origin), along -y_F
     radius: float = 0.0315    # [m] ISO 9409-1-50 flange disc (63 mm)
     mass: float = 0.126       # [kg] pi r^2 L * 2700 kg/m^3, see ADAPTER_SOURCE
-    rpy: Tuple[float, float, float] = (0.0, 0.0, -math.pi / 2.0)   # R_FP as URDF roll-pitch-yaw
+    rpy: Tuple[float, float, float] = (math.pi, 0.0, -math.pi / 2.0)   # R_FP as URDF roll-pitch-yaw
     source: str = ADAPTER_SOURCE
 
     @property

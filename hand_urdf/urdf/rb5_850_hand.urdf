@@ -141,7 +141,7 @@
   </joint>
   <joint name="wrist_mount" type="fixed">
     <parent link="wrist_adapter"/><child link="palm"/>
-    <origin xyz="0 -0.015 0" rpy="0 0 -1.57079633"/>
+    <origin xyz="0 -0.015 0" rpy="3.14159265 0 -1.57079633"/>
   </joint>
   <link name="palm">
     <contact><lateral_friction value="0.5"/></contact>
