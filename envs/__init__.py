@@ -4,7 +4,9 @@ Importing this package registers the envs under the ``TendonHand`` namespace:
 
 * ``TendonHand/FingerBench-v1``: one PSF module, free flexion (no object);
 * ``TendonHand/FingerBenchAdaptive-v1``: the 50 mm cylinder placed for an adaptive grasp;
-* ``TendonHand/FingerBenchDistalOnly-v1``: the cylinder placed for a distal-only grasp.
+* ``TendonHand/FingerBenchDistalOnly-v1``: the cylinder placed for a distal-only grasp;
+* ``TendonHand/HandGrasp-v0``: the whole hand on the RB5-850 arm grasps, lifts and holds a library object
+  (:class:`~envs.hand_grasp.HandGraspEnv`; the core env of robot + task is :mod:`envs.core`).
 
 All take the :class:`~envs.finger_bench.FingerBenchEnv` keyword options (``stiffness``, ``preload``,
 ``orientation``, ...). ``envs`` never imports ``policies``.
@@ -20,5 +22,9 @@ for _suffix, _obj in (("", None), ("Adaptive", "adaptive"), ("DistalOnly", "dist
     register(id=_id, entry_point="envs.finger_bench:FingerBenchEnv", kwargs={"obj": _obj},
              max_episode_steps=5000)
     ENV_IDS.append(_id)
+
+# the hand on the arm: steps run 1000 / control_hz ticks; the task truncates at its own max_seconds
+register(id="TendonHand/HandGrasp-v0", entry_point="envs.hand_grasp:HandGraspEnv")
+ENV_IDS.append("TendonHand/HandGrasp-v0")
 
 __all__ = ["ENV_IDS", "FingerBenchEnv"]

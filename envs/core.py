@@ -1,0 +1,345 @@
+"""The core env: a robot (the hand on the arm) and a task joined into one Gymnasium env, with the device's
+1 kHz loop inside and a policy's control rate outside (DESIGN.md "The hand on the arm"; panda-gym's
+robot/task split with our physics).
+
+**Two rates.** The plant and the device run at 1 kHz (``hand.dt``). A policy acts at ``control_hz``
+(a divisor of 1000; default 50 Hz): one ``step`` runs ``1000 / control_hz`` ticks and returns the sensor
+samples of every one of them. Inside a step the tick-level command is either
+
+* the action, held for every tick of the step (``device_controller=None``), or
+* what a **device controller** returns each tick: a callable the caller passes in (the env never imports
+  ``policies``) that sees the raw readings of the tick and the host's action of the step, as the Teensy's
+  1 kHz loop sees its sensors and the host's commands (:class:`DeviceController`).
+
+Holding a duty for 20 ticks makes the device's pauses and soft-object halts fire up to 20 ms late (~0.5 mm
+of tendon, ~2 N on a rigid object), which is why the device controller exists. ``control_hz=1000`` steps
+once per tick, so the rule-based state machine and the firmware run exactly as on the device.
+
+**The arm** moves by Cartesian end-effector velocity commands at the control rate; the env integrates
+them into an end-effector target and solves the arm's IK at ``arm_hz`` (100 Hz, or the control rate if
+slower), with the arm's joint speed limits (:class:`envs.arm.Arm`).
+
+Everything else (scene, objects, reward, success, termination, ground truth) is the task's
+(:class:`Task`, e.g. :class:`envs.tasks.hand_grasp.HandGraspTask`).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass
+from typing import Any, Callable, Dict, Optional, Protocol, Sequence, Tuple
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from hand_urdf.params import DEFAULT_HAND, PRELOADS, HandParams, preload as preload_by_name
+
+from .arm import Arm, configure_physics, matrix_to_quat, quat_to_matrix, rotvec_to_matrix
+from .bullet_sim import BulletSim
+from .hand import N_PSF, DeviceCalibration, Hand
+
+TICK_HZ = 1000
+ARM_HZ = 100  # IK solves per second (at most: the control rate if that is slower)
+# action layout: 5 duties, CMC duty, EE linear velocity (3), EE angular velocity (3)
+ACTION_DUTIES = slice(0, N_PSF)
+ACTION_CMC = N_PSF
+ACTION_LINEAR = slice(N_PSF + 1, N_PSF + 4)
+ACTION_ANGULAR = slice(N_PSF + 4, N_PSF + 7)
+ACTION_SIZE = N_PSF + 7
+ACTION_NAMES = ("duty_index", "duty_middle", "duty_ring", "duty_little", "duty_thumb_ip", "duty_thumb_cmc",
+                "ee_vx", "ee_vy", "ee_vz", "ee_wx", "ee_wy", "ee_wz")
+
+
+@dataclass
+class TickReading:
+    """What the device reads in one tick, plus the host's command (the action of the running step)."""
+
+    tick: int
+    codes: np.ndarray  # (5,) int: ADC codes, PSF channel order (hand_urdf.channels.PSF_CHANNELS)
+    counts: np.ndarray  # (5,) int: SEA encoder counts
+    cmc_counts: int  # thumb CMC encoder count
+    action: np.ndarray  # (12,) float32: the step's action (host command)
+
+
+class DeviceController(Protocol):
+    """A per-tick controller on the device's raw readings: returns (duties (5,), cmc_duty).
+
+    ``reset(calibration)`` (optional) is called by the env's ``reset`` with the unit's
+    :class:`~envs.hand.DeviceCalibration`.
+    """
+
+    def __call__(self, reading: TickReading) -> Tuple[Sequence[float], float]: ...
+
+
+class Task(Protocol):
+    """A task: builds its scene beside the robot, and judges each step."""
+
+    name: str
+    max_seconds: float
+
+    def build(self, env: "TendonHandEnv", rng: np.random.Generator) -> None: ...
+    def before_tick(self) -> None: ...
+    def after_tick(self) -> None: ...
+    def evaluate(self, env: "TendonHandEnv", action: np.ndarray) -> Tuple[float, bool, Dict[str, Any]]: ...
+    def info(self) -> Dict[str, Any]: ...
+
+
+def check_flag(param: str, value: object) -> bool:
+    """A switch: exactly a bool (``"False"`` or ``1`` would be truthy, so they are refused)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{param} must be a bool, got {value!r}")
+    return bool(value)
+
+
+def check_name(param: str, value: object, allowed: Sequence[str]) -> str:
+    if not isinstance(value, str):
+        raise TypeError(f"{param} must be a str, one of {list(allowed)}, got {value!r}")
+    if value not in allowed:
+        raise ValueError(f"{param} must be one of {list(allowed)}, got {value!r}")
+    return value
+
+
+def check_control_hz(value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"control_hz must be an int dividing {TICK_HZ}, got {value!r}")
+    hz = int(value)
+    if hz <= 0 or TICK_HZ % hz:
+        raise ValueError(f"control_hz must divide {TICK_HZ} (1, 2, 4, 5, ..., 500, 1000), got {value!r}")
+    return hz
+
+
+class TendonHandEnv(gym.Env):
+    """The hand on the RB5-850 arm with a task. See the module docstring and the task's docstring for
+    the spaces, reward and termination (``envs.tasks``).
+
+    **Observation** ``Dict`` (n = ticks per step = 1000 / control_hz; channel order index, middle, ring,
+    little, thumb IP):
+
+    ==============  ==========  =====================================  =========================
+    key             shape       element                                unit (calibrated / raw)
+    ==============  ==========  =====================================  =========================
+    tension         (n, 5)      tendon tension of each tick, eq. (3)   N / ADC code
+    excursion       (n, 5)      tendon excursion of each tick          m / encoder count
+    thumb_rotation  (1,)        thumb CMC encoder at the last tick     rad / count
+    arm_joints      (6,)        arm joint angles (its encoders)        rad / rad
+    ==============  ==========  =====================================  =========================
+
+    **Action** ``Box(12,) float32``, every element in [-1, 1] (values outside are clipped; a wrong shape,
+    NaN or inf raises ``ValueError``):
+
+    =====  ===================  ================================================
+    index  element              scale
+    =====  ===================  ================================================
+    0-4    PSF motor duties     duty (+ flexes), index, middle, ring, little, thumb IP
+    5      thumb CMC duty       x cmc_speed (1.2 rad/s), + opposes
+    6-8    EE linear velocity   x ``ee_speed`` (default 0.1 m/s), world frame
+    9-11   EE angular velocity  x ``ee_angular_speed`` (default 0.5 rad/s), world frame
+    =====  ===================  ================================================
+
+    With a ``device_controller`` the duties applied each tick are the controller's; the action still
+    moves the arm and is passed to the controller as the host's command.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(self, task: Task, control_hz: int = 50, device_controller: Optional[DeviceController] = None,
+                 observation: str = "calibrated", preload: str = "late_pip", sensor_noise: bool = True,
+                 randomise: bool = False, routing_friction: float = 0.0, hand: HandParams = DEFAULT_HAND,
+                 bank_backend: str = "c", ee_speed: float = 0.1, ee_angular_speed: float = 0.5,
+                 render_mode: Optional[str] = None) -> None:
+        if not isinstance(hand, HandParams):
+            raise TypeError(f"hand must be a HandParams, got {type(hand).__name__}")
+        self.task = task
+        self.control_hz = check_control_hz(control_hz)
+        self.ticks_per_step = TICK_HZ // self.control_hz
+        if device_controller is not None and not callable(device_controller):
+            raise TypeError(f"device_controller must be callable, got {device_controller!r}")
+        self.device_controller = device_controller
+        self.observation_mode = check_name("observation", observation, ("calibrated", "raw"))
+        self.preload_name = check_name("preload", preload, sorted(PRELOADS))
+        self.sensor_noise = check_flag("sensor_noise", sensor_noise)
+        self.randomise = check_flag("randomise", randomise)
+        from .psf_module import check_routing_friction  # one rule for the option everywhere
+        self.routing_friction = check_routing_friction(routing_friction)
+        self.bank_backend = check_name("bank_backend", bank_backend, ("c", "python"))
+        for name, v in (("ee_speed", ee_speed), ("ee_angular_speed", ee_angular_speed)):
+            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive finite number, got {v!r}")
+        self.ee_speed, self.ee_angular_speed = float(ee_speed), float(ee_angular_speed)
+        if render_mode is not None:
+            check_name("render_mode", render_mode, ("rgb_array",))
+        self.render_mode = render_mode
+        self.metadata = dict(self.metadata, render_fps=self.control_hz)
+        self.nominal_hand = hand
+        n = self.ticks_per_step
+        from .actuator import SeaCalibration
+        cal = SeaCalibration.nominal(hand.sea, hand.sensor)
+        t_lo, t_hi = cal.tension(0), cal.tension(hand.sensor.adc_max_code)
+        x_lo, x_hi = hand.motor.excursion_range
+        span = t_hi - t_lo
+        cmc_lo, cmc_hi = hand.thumb.cmc_range
+        if self.observation_mode == "calibrated":
+            tens = (t_lo - 0.1 * span, t_hi + 0.1 * span)
+            exc = (x_lo - 1e-4, x_hi + 1e-4)
+            rot = (cmc_lo - 0.01, cmc_hi + 0.01)
+        else:
+            per = hand.motor.excursion_per_count
+            tens = (0.0, float(hand.sensor.adc_max_code))
+            exc = (math.floor(x_lo / per) - 1.0, math.floor(x_hi / per) + 1.0)
+            cpr = hand.motor.encoder_cpr * hand.thumb.cmc_worm_ratio / (2.0 * math.pi)
+            rot = (-1.0, math.ceil((cmc_hi - cmc_lo) * cpr) + 1.0)
+        self.observation_space = spaces.Dict({
+            "tension": spaces.Box(tens[0], tens[1], shape=(n, N_PSF), dtype=np.float32),
+            "excursion": spaces.Box(exc[0], exc[1], shape=(n, N_PSF), dtype=np.float32),
+            "thumb_rotation": spaces.Box(rot[0], rot[1], shape=(1,), dtype=np.float32),
+            "arm_joints": spaces.Box(-math.pi - 0.01, math.pi + 0.01, shape=(6,), dtype=np.float32),
+        })
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(ACTION_SIZE,), dtype=np.float32)
+        self.sim: Optional[BulletSim] = None
+        self.hand: Optional[Hand] = None
+        self.arm: Optional[Arm] = None
+        self.tick = 0
+        self.failure: Optional[str] = None
+        self._ik_every = TICK_HZ // min(ARM_HZ, self.control_hz)  # ticks between IK solves
+        self._codes = np.zeros((n, N_PSF), dtype=np.int64)
+        self._counts = np.zeros((n, N_PSF), dtype=np.int64)
+
+    # ------------------------------------------------------------------ scene
+    @property
+    def calibration(self) -> DeviceCalibration:
+        """The unit's device calibration (what the firmware is configured with)."""
+        if self.hand is None:
+            raise RuntimeError("call reset() first")
+        return self.hand.calibration
+
+    def _build(self, rng: np.random.Generator) -> None:
+        if self.sim is not None:
+            self.sim.close()
+        self.sim = BulletSim(dt=self.nominal_hand.dt)
+        configure_physics(self.sim)
+        self.arm = Arm(self.sim, control_dt=self._ik_every * self.nominal_hand.dt)
+        self.hand = Hand(self.sim, self.arm.body, self.nominal_hand, preload_by_name(self.preload_name), rng,
+                         sensor_noise=self.sensor_noise, randomise=self.randomise,
+                         routing_friction=self.routing_friction, backend=self.bank_backend, skew=True)
+        self.task.build(self, rng)
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
+        super().reset(seed=seed)
+        if options:
+            raise ValueError(f"reset takes no options, got {sorted(options)}")
+        self._build(self.np_random)
+        self.tick = 0
+        self.failure = None
+        if self.device_controller is not None and hasattr(self.device_controller, "reset"):
+            self.device_controller.reset(self.hand.calibration)
+        self._codes[:] = self.hand.codes
+        self._counts[:] = self.hand.counts
+        # the end-effector target the velocity commands integrate (the arm servoes toward it)
+        p, q = self.arm.ee_pose()
+        self._target_p, self._target_r = p.copy(), quat_to_matrix(q)
+        return self._observation(), self._info()
+
+    def check_action(self, action: Any) -> np.ndarray:
+        """The action as float32 (12,) clipped to [-1, 1]; ``ValueError`` naming the problem otherwise."""
+        if action is None:
+            raise ValueError(f"action must be an array of shape ({ACTION_SIZE},), got None")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (ACTION_SIZE,):
+            raise ValueError(f"action must have shape ({ACTION_SIZE},) ({', '.join(ACTION_NAMES)}), got {a.shape}")
+        bad = ~np.isfinite(a)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise ValueError(f"action element {i} ({ACTION_NAMES[i]}) is {a[i]}: must be finite")
+        return np.clip(a, -1.0, 1.0).astype(np.float32)
+
+    def step(self, action):
+        if self.hand is None:
+            raise RuntimeError("call reset() before step()")
+        if self.failure is not None:
+            raise RuntimeError(f"the episode was truncated by a simulator failure ({self.failure}); call reset()")
+        a = self.check_action(action)
+        hand, arm, sim, task = self.hand, self.arm, self.sim, self.task
+        ctrl = self.device_controller
+        duties = a[ACTION_DUTIES].astype(np.float64)
+        cmc_duty = float(a[ACTION_CMC])
+        lin = a[ACTION_LINEAR].astype(np.float64) * self.ee_speed
+        ang = a[ACTION_ANGULAR].astype(np.float64) * self.ee_angular_speed
+        dt = sim.dt
+        for k in range(self.ticks_per_step):
+            if self.tick % self._ik_every == 0:
+                period = dt * self._ik_every
+                self._target_p = self._target_p + lin * period
+                self._target_r = rotvec_to_matrix(ang * period) @ self._target_r
+                arm.set_ee_target(self._target_p, matrix_to_quat(self._target_r))
+            if ctrl is not None:
+                d, cmc_duty = ctrl(TickReading(self.tick, hand.codes.copy(), hand.counts.copy(), hand.cmc_counts, a))
+                duties = np.asarray(d, dtype=np.float64)
+            task.before_tick()
+            hand.actuate(duties, cmc_duty)
+            sim.step()
+            self.tick += 1
+            codes, counts, _ = hand.sense()
+            task.after_tick()
+            self._codes[k] = codes
+            self._counts[k] = counts
+        obs = self._observation()
+        reason = self._divergence()
+        reward, terminated, extra = task.evaluate(self, a)
+        info = self._info()
+        info.update(extra)
+        if reason is not None:
+            self.failure = reason
+            info["truncation_reason"] = reason
+            obs = {k: np.clip(np.nan_to_num(v), self.observation_space[k].low, self.observation_space[k].high)
+                   for k, v in obs.items()}
+            return obs, float(reward), False, True, info
+        truncated = (not terminated) and self.tick * sim.dt >= task.max_seconds - 1e-9
+        if truncated:
+            info["truncation_reason"] = f"time limit ({task.max_seconds:g} s)"
+        return obs, float(reward), bool(terminated), truncated, info
+
+    def _divergence(self) -> Optional[str]:
+        b = self.hand.bank
+        if not (np.all(np.isfinite(b.q)) and np.all(np.isfinite(b.tension))):
+            return f"simulation diverged at tick {self.tick}: non-finite hand state"
+        if float(np.max(b.tension)) > 2.0 * self.hand.params.sea.max_tension:
+            return f"simulation diverged at tick {self.tick}: tension {float(np.max(b.tension)):.1f} N"
+        return None
+
+    def _observation(self) -> Dict[str, np.ndarray]:
+        cal = self.hand.calibration
+        if self.observation_mode == "raw":
+            tension = self._codes.astype(np.float32)
+            exc = self._counts.astype(np.float32)
+            rot = np.array([self.hand.cmc_counts], dtype=np.float32)
+        else:
+            tension = cal.tension(self._codes).astype(np.float32)
+            exc = cal.excursion(self._counts).astype(np.float32)
+            rot = np.array([cal.cmc_angle(self.hand.cmc_counts) + cal.cmc_range[0]], dtype=np.float32)
+        return {"tension": tension, "excursion": exc, "thumb_rotation": rot,
+                "arm_joints": self.arm.joint_angles().astype(np.float32)}
+
+    def _info(self) -> Dict[str, Any]:
+        b = self.hand.bank
+        info = {"tick": self.tick, "time": self.tick * self.sim.dt,
+                "q": b.q[:, :2].copy(), "tension_true": b.tension.copy(), "excursion_true": b.excursion.copy(),
+                "adc_code": self.hand.codes.copy(), "encoder_count": self.hand.counts.copy(),
+                "cmc_angle": self.hand.cmc_angle_true, "ee_pose": self.arm.ee_pose()}
+        info.update(self.task.info())
+        return info
+
+    def render(self):
+        if self.render_mode != "rgb_array" or self.sim is None:
+            return None
+        pos, _ = self.arm.ee_pose()
+        return self.sim.render(target=tuple(pos), distance=0.6, yaw=45.0, pitch=-25.0)
+
+    def close(self) -> None:
+        if self.sim is not None:
+            self.sim.close()
+            self.sim = None
+            self.hand = None
+            self.arm = None

@@ -1,0 +1,256 @@
+"""``TendonHand/HandGrasp-v0``'s task: the hand on the arm starts at a graspable pose beside a library
+object standing on the table; grasp it, lift it 5 cm, hold it 2 s, without fracture and without dropping
+it (issue 9 item 7; the paper's hand-level demonstrations, Section V, Figs. 11-12).
+
+**Scene** (world frame, gravity -z): the arm's base at the origin, a table plane at z = 0, one object of
+the library (:mod:`envs.object_library`) at ``(0.5, 0)`` m plus a placement jitter (uniform +-``jitter``
+per axis), its yaw random for non-round objects. The hand starts at the *grasp pose* (:func:`grasp_pose`):
+
+* ``sideways`` (objects at least 70 mm tall): palm vertical, palmar side facing the object, the fingers'
+  joint axes vertical, so they wrap around a standing cylinder, cone or sphere; the middle finger's plane at
+  mid-height (at least 45 mm above the table so that the little finger clears it);
+* ``top`` (shorter objects): palm horizontal above the object, palmar side down.
+
+The object's axis is level with the MCP axes (as on the paper's adaptive bench, where the 50 mm cylinder's
+centre is 0-6 mm from the MCP along the finger and 40-46 mm palmar) and its surface ``approach_gap`` (5 mm)
+off the palmar surface.
+
+**Reward** per step (ground truth, evaluation-side only):
+
+* ``+0.1 * n_touching / 5``: digits (five PSF channels) touching the object with > 0.1 N;
+* ``+1.0 * clip(lift / 0.05, 0, 1)`` while at least two digits touch (lift = rise of the object's centre);
+* ``-0.01 * mean(duty^2)`` (effort);
+* terminal: ``+10`` on success, ``-10`` on fracture, ``-5`` on a drop.
+
+**Success**: the object's centre has stayed >= 45 mm above its start (5 cm lift with 5 mm tolerance for
+slip) for 2 s continuously, no fracture; then the episode terminates with ``info["is_success"] = True``.
+**Termination** also on fracture (``info["fracture"]``) and on a drop (the object lifted >= 20 mm and then
+back below 10 mm, or the hand lost it). **Truncation**: ``max_seconds`` (12 s) by the registered step
+limit.
+
+**info** adds ``object`` (name), ``category``, ``material``, ``object_position`` (3,), ``lift`` [m],
+``digits_touching`` (5,) bool, ``digit_forces`` (5,) N, ``fracture``, ``dropped``, ``is_success``,
+``grasp_pose`` (``sideways``/``top``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from hand_urdf.channels import PSF_CHANNELS
+
+from .. import object_library as lib
+
+LIFT = 0.05  # m, commanded lift
+LIFT_OK = 0.045  # m, counts as lifted (5 mm of slip allowed)
+HOLD_S = 2.0  # s held after lifting
+DROP_ARMED = 0.02  # m: lifted this far, a fall below DROP_BELOW is a drop
+DROP_BELOW = 0.01
+TOUCH_N = 0.1  # N: a digit touches
+OBJECT_XY = (0.5, 0.0)
+SETS = lib.SETS
+# links of each PSF channel's digit in hand.urdf (proximal first)
+DIGIT_LINKS = {name: ((f"{name}_proximal", f"{name}_distal", f"{name}_pad") if name != "thumb_ip"
+                      else ("thumb_metacarpal", "thumb_distal", "thumb_pad")) for name in PSF_CHANNELS}
+
+
+def _rot_columns(x: Sequence[float], y: Sequence[float], z: Sequence[float]) -> np.ndarray:
+    return np.column_stack([np.asarray(x, float), np.asarray(y, float), np.asarray(z, float)])
+
+
+def _quat(r: np.ndarray) -> Tuple[float, float, float, float]:
+    """Rotation matrix -> quaternion (x, y, z, w)."""
+    t = np.trace(r)
+    if t > 0:
+        s = math.sqrt(t + 1.0) * 2
+        return ((r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, 0.25 * s)
+    i = int(np.argmax(np.diag(r)))
+    j, k = (i + 1) % 3, (i + 2) % 3
+    s = math.sqrt(1.0 + r[i, i] - r[j, j] - r[k, k]) * 2
+    q = [0.0, 0.0, 0.0, 0.0]
+    q[i] = 0.25 * s
+    q[j] = (r[j, i] + r[i, j]) / s
+    q[k] = (r[k, i] + r[i, k]) / s
+    q[3] = (r[k, j] - r[j, k]) / s
+    return tuple(q)  # type: ignore[return-value]
+
+
+def grasp_pose(centre: Sequence[float], size: Sequence[float], palm_x: float, palm_half_thickness: float,
+               approach_gap: float) -> Tuple[np.ndarray, Tuple[float, float, float, float], str]:
+    """World palm-frame pose (origin at the wrist, x toward the fingers, z dorsal) from which the hand
+    grasps an object whose AABB centre is ``centre`` and extent ``size`` (3,) [m].
+
+    The object sits at palm-frame ``(palm_x, 0, -(palm_half_thickness + r + approach_gap))`` where r is
+    the object's half extent along the approach. Returns (position (3,), quaternion xyzw, kind).
+    """
+    cx, cy, cz = (float(v) for v in centre)
+    sx, sy, sz = (float(v) for v in size)
+    if sz >= 0.07:
+        kind = "sideways"
+        # approach along +x (from the arm), palmar -z_p = +x, thumb side (+y_p) up, fingers toward -y
+        z_p = np.array([-1.0, 0.0, 0.0])
+        y_p = np.array([0.0, 0.0, 1.0])
+        r = sx / 2.0
+        height = max(cz, 0.045)
+        target = np.array([cx, cy, height])
+    else:
+        kind = "top"
+        # from above: palmar side down, fingers along -y, thumb side toward the arm (-x)
+        z_p = np.array([0.0, 0.0, 1.0])
+        y_p = np.array([-1.0, 0.0, 0.0])
+        r = sz / 2.0
+        target = np.array([cx, cy, cz])
+    x_p = np.cross(y_p, z_p)
+    rot = _rot_columns(x_p, y_p, z_p)
+    offset = np.array([palm_x, 0.0, -(palm_half_thickness + r + approach_gap)])
+    position = target - rot @ offset
+    return position, _quat(rot), kind
+
+
+class HandGraspTask:
+    """The HandGrasp task (see module docstring). ``objects``: a set name (``blind_grasp``, ``irregular``,
+    ``fragile``), ``"all"``, or a sequence of entry names; ``jitter`` [m] placement noise."""
+
+    name = "HandGrasp"
+    max_seconds = 12.0
+
+    def __init__(self, objects: str | Sequence[str] = "blind_grasp", jitter: float = 0.005,
+                 approach_gap: float = 0.005, object_xy: Sequence[float] = OBJECT_XY) -> None:
+        library = lib.default_library()
+        if isinstance(objects, str):
+            if objects == "all":
+                names = library.names()
+            elif objects in SETS:
+                names = library.names(objects)
+            elif objects in library.names():
+                names = [objects]
+            else:
+                raise ValueError(f"objects must be 'all', a set {list(SETS)}, an entry name or a list of entry "
+                                 f"names, got {objects!r}")
+        else:
+            names = list(objects)
+            if not names:
+                raise ValueError("objects must not be empty")
+            for n in names:
+                if not isinstance(n, str) or n not in library.names():
+                    raise ValueError(f"unknown object {n!r}; the library has {library.names()}")
+        if isinstance(jitter, bool) or not isinstance(jitter, (int, float)) or not (0.0 <= jitter <= 0.05):
+            raise ValueError(f"jitter must be a number in [0, 0.05] m, got {jitter!r}")
+        if isinstance(approach_gap, bool) or not isinstance(approach_gap, (int, float)) \
+                or not (0.0 <= approach_gap <= 0.05):
+            raise ValueError(f"approach_gap must be a number in [0, 0.05] m, got {approach_gap!r}")
+        self.names: List[str] = names
+        self.jitter = float(jitter)
+        self.approach_gap = float(approach_gap)
+        self.object_xy = (float(object_xy[0]), float(object_xy[1]))
+        self.library = library
+        self.obj: Optional[lib.LibraryObject] = None
+
+    # ------------------------------------------------------------------ scene
+    def build(self, env, rng: np.random.Generator) -> None:
+        sim, arm, hand = env.sim, env.arm, env.hand
+        self.env = env
+        self.table = lib.table_plane(sim, library=self.library)
+        name = self.names[int(rng.integers(len(self.names)))]
+        entry = self.library[name]
+        xy = (self.object_xy[0] + float(rng.uniform(-self.jitter, self.jitter)),
+              self.object_xy[1] + float(rng.uniform(-self.jitter, self.jitter)))
+        round_ = entry["shape"] in ("cylinder", "cone", "sphere")
+        yaw = 0.0 if round_ else float(rng.uniform(-math.pi / 6, math.pi / 6))
+        self.obj = lib.build(sim, name, xy, 0.0, yaw, touchers=(arm.body,), pad_stiffness=hand.params.pad.stiffness,
+                             library=self.library)
+        c = sim.client
+        lo, hi = self._aabb()
+        centre = (lo + hi) / 2.0
+        palm = hand.params.palm
+        mcp_mid = float(np.mean(palm.mcp_x))
+        pos, orn, kind = grasp_pose(centre, hi - lo, mcp_mid, palm.thickness / 2.0, self.approach_gap)
+        self.grasp_kind = kind
+        rot = np.asarray(c.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        arm.ik_reset(pos + rot @ arm.tcp_offset, orn)
+        hand.reset()
+        self.obj.reset()
+        self.start = np.asarray(c.getBasePositionAndOrientation(self.obj.body)[0], dtype=float)
+        self._links = [[arm.links[l] for l in DIGIT_LINKS[n]] for n in PSF_CHANNELS]
+        self.lift = 0.0
+        self.max_lift = 0.0
+        self.held_ticks = 0
+        self.dropped = False
+        self.success = False
+        self._forces = np.zeros(len(PSF_CHANNELS))
+
+    def _aabb(self) -> Tuple[np.ndarray, np.ndarray]:
+        c = self.env.sim.client
+        body = self.obj.body
+        boxes = [c.getAABB(body, l) for l in range(-1, c.getNumJoints(body))]
+        lo = np.min([b[0] for b in boxes], axis=0)
+        hi = np.max([b[1] for b in boxes], axis=0)
+        return lo, hi
+
+    def before_tick(self) -> None:
+        self.obj.actuate()
+
+    def after_tick(self) -> None:
+        obj = self.obj
+        obj.sense()
+        c = self.env.sim.client
+        z = c.getBasePositionAndOrientation(obj.body)[0][2]
+        self.lift = z - self.start[2]
+        self.max_lift = max(self.max_lift, self.lift)
+        if self.lift >= LIFT_OK:
+            self.held_ticks += 1
+        else:
+            self.held_ticks = 0
+        if self.max_lift >= DROP_ARMED and self.lift < DROP_BELOW:
+            self.dropped = True
+
+    def digit_forces(self) -> np.ndarray:
+        """Normal contact force [N] between each PSF digit and the object (ground truth)."""
+        obj, body = self.obj, self.env.arm.body
+        out = np.zeros(len(PSF_CHANNELS))
+        if obj.contact is not None:
+            for i, links in enumerate(self._links):
+                out[i] = obj.contact.normal_forces(body, links)
+        else:
+            for cp in self.env.sim.client.getContactPoints(bodyA=body, bodyB=obj.body):
+                for i, links in enumerate(self._links):
+                    if cp[3] in links:
+                        out[i] += cp[9]
+        return out
+
+    def evaluate(self, env, action: np.ndarray) -> Tuple[float, bool, Dict[str, Any]]:
+        forces = self.digit_forces()
+        self._forces = forces
+        touching = forces > TOUCH_N
+        n = int(touching.sum())
+        reward = 0.1 * n / len(PSF_CHANNELS)
+        if n >= 2:
+            reward += 1.0 * min(max(self.lift / LIFT, 0.0), 1.0)
+        duties = np.asarray(action[: len(PSF_CHANNELS)], dtype=float)
+        reward -= 0.01 * float(np.mean(duties ** 2))
+        fracture = self.obj.fractured
+        if self.max_lift >= DROP_ARMED and n == 0 and self.lift < LIFT_OK:
+            self.dropped = True
+        self.success = (not fracture) and self.held_ticks * env.sim.dt >= HOLD_S
+        terminated = fracture or self.dropped or self.success
+        if self.success:
+            reward += 10.0
+        elif fracture:
+            reward -= 10.0
+        elif self.dropped:
+            reward -= 5.0
+        return reward, terminated, {}
+
+    def info(self) -> Dict[str, Any]:
+        obj = self.obj
+        pos = self.env.sim.client.getBasePositionAndOrientation(obj.body)[0]
+        out = {"object": obj.name, "category": obj.entry["category"], "material": obj.entry["material"],
+               "object_position": np.asarray(pos), "lift": self.lift, "digits_touching": self._forces > TOUCH_N,
+               "digit_forces": self._forces.copy(), "dropped": self.dropped, "is_success": self.success,
+               "grasp_pose": self.grasp_kind}
+        out.update({"fracture": obj.fractured, "peak_contact_force": obj.info()["peak_contact_force"],
+                    "object_deformation": obj.deformation})
+        return out
