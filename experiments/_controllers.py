@@ -1,0 +1,141 @@
+"""The controller interface of the experiments and the rule-based hand grasp (DESIGN.md "The hand on the
+arm": every controller drives the public env API, never env internals).
+
+A hand controller is two halves, as on the real hand:
+
+* the **device** half runs every 1 ms tick on the raw readings (the Teensy): passed to the env as its
+  ``device_controller`` (:class:`envs.core.DeviceController`): ``reset(calibration)`` and
+  ``__call__(reading) -> (duties (5,), cmc_duty)``;
+* the **host** half acts at the env's control rate on the observation and on what the device reports
+  (its phase and lift flag, as a serial link would carry them): ``act(obs) -> action (12,)``.
+
+:class:`RuleBasedHandGrasp` is the paper's sequence (Section V): the grasp layer of
+:class:`policies.coordinator.HandCoordinator` (thumb opposition, contact-pause, loading with rigidity
+evaluation, halting on soft objects, lift) on the device, or its C twin
+(:class:`firmware_port.fsm.FirmwareHandCoordinator`, software in the loop) with ``firmware=True``; the host
+lifts the arm when the device raises ``lift``, confirms ``LIFTED`` once it has lifted ``lift_height``,
+and holds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional, Tuple
+
+import numpy as np
+
+from envs.core import ACTION_LINEAR, ACTION_SIZE, TickReading
+from policies.coordinator import GraspConfig, HandCommand, HandCoordinator, HandEvent, Phase
+from policies.reference_tables import channel_tables
+from policies.state_machine import Thresholds
+
+GRASPS = {"power": HandCommand.GRASP_POWER, "tripod": HandCommand.GRASP_TRIPOD}
+
+
+@dataclass
+class GraspRecord:
+    """What the device reported over an episode (for the experiments' logs)."""
+
+    hand_events: List[Tuple[int, str, int]] = field(default_factory=list)  # (tick, HandEvent name, arg)
+    finger_events: List[Tuple[int, int, str]] = field(default_factory=list)  # (channel, tick, Event name)
+    phases: List[int] = field(default_factory=list)  # per tick
+    estimates: Optional[list] = None  # per channel Estimates at the end
+
+
+class RuleBasedHandGrasp:
+    """Device: the grasp layer each tick; host: lift on ``lift``, confirm, hold.
+
+    ``grasp``: ``power`` (five fingers) or ``tripod``; ``firmware``: run the C twin instead of the Python
+    golden model; ``thresholds`` / ``grasp_config``: the coordinator's; ``lift_height`` [m] and
+    ``lift_speed`` [m/s] of the host's lift; ``ee_speed`` must be the env's (the action's scale).
+    """
+
+    def __init__(self, grasp: str = "power", firmware: bool = False, thresholds: Thresholds = Thresholds(),
+                 grasp_config: GraspConfig = GraspConfig(), lift_height: float = 0.05, lift_speed: float = 0.05,
+                 ee_speed: float = 0.1, record: bool = True) -> None:
+        if grasp not in GRASPS:
+            raise ValueError(f"grasp must be one of {list(GRASPS)}, got {grasp!r}")
+        if not 0.0 < lift_speed <= ee_speed:
+            raise ValueError(f"lift_speed must be in (0, ee_speed = {ee_speed}] m/s, got {lift_speed}")
+        self.grasp = grasp
+        self.firmware = firmware
+        self.thresholds = thresholds
+        self.grasp_config = grasp_config
+        self.lift_height = float(lift_height)
+        self.lift_speed = float(lift_speed)
+        self.ee_speed = float(ee_speed)
+        self.record_on = record
+        self._tables = channel_tables()
+        self.coordinator: Any = None
+
+    # ------------------------------------------------------------------ device half
+    def reset(self, calibration) -> None:
+        args = (self._tables, list(calibration.pairs), calibration.metres_per_count, self.thresholds)
+        if self.firmware:
+            from firmware_port.fsm import FirmwareHandCoordinator
+            self.coordinator = FirmwareHandCoordinator(*args, grasp=self.grasp_config)
+        else:
+            self.coordinator = HandCoordinator(*args, grasp=self.grasp_config)
+        self._command = GRASPS[self.grasp]
+        self.lift = False
+        self.phase = Phase.IDLE
+        self.lifted = 0.0  # host: how far it has raised the arm [m]
+        self._confirmed = False
+        self.record = GraspRecord()
+
+    def __call__(self, r: TickReading) -> Tuple[np.ndarray, float]:
+        out = self.coordinator.grasp_step(r.codes, r.counts, r.tick, r.cmc_counts, self._command)
+        self._command = HandCommand.NONE
+        self.lift = out.lift
+        self.phase = out.phase
+        if self.record_on:
+            rec = self.record
+            rec.hand_events.extend((t, HandEvent(e).name, a) for t, e, a in out.hand_events)
+            rec.finger_events.extend((i, t, e.name) for i, t, e in out.hand.events)
+            rec.phases.append(int(out.phase))
+        duties = np.array([float(f.duty) for f in out.hand.fingers])
+        return duties, float(out.hand.cmc_duty)
+
+    # ------------------------------------------------------------------ host half
+    def act(self, obs: Dict[str, np.ndarray], control_dt: float) -> np.ndarray:
+        """The host's action for the next step (the device sets the duties; only the arm moves here)."""
+        a = np.zeros(ACTION_SIZE, dtype=np.float32)
+        if self.lift and self.lifted < self.lift_height:
+            v = min(self.lift_speed, (self.lift_height - self.lifted) / control_dt)
+            a[ACTION_LINEAR.start + 2] = v / self.ee_speed
+            self.lifted += v * control_dt
+        elif self.lift and not self._confirmed and self.phase == Phase.READY:
+            self._command = HandCommand.LIFTED
+            self._confirmed = True
+        return a
+
+    def estimates(self) -> list:
+        return self.coordinator.estimates_all()
+
+
+def run_episode(env, controller: RuleBasedHandGrasp, seed: int, max_steps: Optional[int] = None,
+                keep_obs: bool = False) -> Dict[str, Any]:
+    """One episode of ``env`` (a core env whose ``device_controller`` is ``controller``): returns the last
+    info, the device's record, the final estimates and, with ``keep_obs``, the stacked observations."""
+    if env.device_controller is not controller:
+        raise ValueError("the env's device_controller must be the controller")
+    obs, info = env.reset(seed=seed)
+    dt = 1.0 / env.control_hz
+    steps, total = 0, 0.0
+    tensions: List[np.ndarray] = []
+    infos: List[Dict[str, Any]] = []
+    while True:
+        obs, r, term, trunc, info = env.step(controller.act(obs, dt))
+        total += r
+        steps += 1
+        if keep_obs:
+            tensions.append(obs["tension"].copy())
+            infos.append({k: info[k] for k in ("tick", "q", "lift", "digit_forces", "cmc_angle")})
+        if term or trunc or (max_steps is not None and steps >= max_steps):
+            break
+    out = {"info": info, "return": total, "steps": steps, "record": controller.record,
+           "estimates": controller.estimates(), "terminated": term, "truncated": trunc}
+    if keep_obs:
+        out["tension"] = np.concatenate(tensions, axis=0)
+        out["infos"] = infos
+    return out
