@@ -42,3 +42,12 @@ class HandGraspEnv(TendonHandEnv):
                          sensor_noise=sensor_noise, randomise=randomise, routing_friction=routing_friction,
                          hand=hand, bank_backend=bank_backend, ee_speed=ee_speed,
                          ee_angular_speed=ee_angular_speed, render_mode=render_mode)
+
+    def push_object(self, force, duration: float, offset=(0.0, 0.0, 0.0)) -> None:
+        """Push the object with ``force`` (3,) [N, world frame] at its centre of mass + ``offset`` (3,) [m]
+        for ``duration`` [s] from the next tick on (disturbance studies such as the paper's hammer impacts,
+        Fig. 13; a controller never calls this)."""
+        if self.hand is None:
+            raise RuntimeError("call reset() before push_object()")
+        ticks = int(round(float(duration) / self.sim.dt))
+        self.task.push_object(force, max(1, ticks), offset)

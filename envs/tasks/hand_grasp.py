@@ -39,6 +39,7 @@ import math
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
+import pybullet as pb
 
 from hand_urdf.channels import PSF_CHANNELS
 
@@ -181,6 +182,7 @@ class HandGraspTask:
         self.dropped = False
         self.success = False
         self._forces = np.zeros(len(PSF_CHANNELS))
+        self._push = None
 
     def _aabb(self) -> Tuple[np.ndarray, np.ndarray]:
         c = self.env.sim.client
@@ -190,8 +192,25 @@ class HandGraspTask:
         hi = np.max([b[1] for b in boxes], axis=0)
         return lo, hi
 
+    def push_object(self, force: Sequence[float], ticks: int, offset: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
+        """Push the object with ``force`` (3,) [N, world] at its centre of mass + ``offset`` (3,) [m, world]
+        for the next ``ticks`` ticks (disturbance studies, e.g. a hammer's impulse)."""
+        f = np.asarray(force, dtype=float)
+        o = np.asarray(offset, dtype=float)
+        if f.shape != (3,) or o.shape != (3,) or not (np.all(np.isfinite(f)) and np.all(np.isfinite(o))):
+            raise ValueError(f"force and offset must be finite (3,) vectors, got {force!r}, {offset!r}")
+        if isinstance(ticks, bool) or not isinstance(ticks, (int, np.integer)) or ticks < 1:
+            raise ValueError(f"ticks must be a positive int, got {ticks!r}")
+        self._push = (f.tolist(), o, int(ticks))
+
     def before_tick(self) -> None:
         self.obj.actuate()
+        if self._push is not None:
+            f, o, n = self._push
+            c = self.env.sim.client
+            pos = np.asarray(c.getBasePositionAndOrientation(self.obj.body)[0])
+            c.applyExternalForce(self.obj.body, -1, f, (pos + o).tolist(), pb.WORLD_FRAME)
+            self._push = (f, o, n - 1) if n > 1 else None
 
     def after_tick(self) -> None:
         obj = self.obj
