@@ -1,5 +1,5 @@
 """``TendonHand/FingerBench-v1``: one PSF module (any finger or the thumb IP) on the paper's finger test
-bench (Fig. 9a/9c)."""
+bench (Fig. 9a/9c), its plant a one-channel :class:`~envs.tendon_bank.TendonBank`."""
 
 from __future__ import annotations
 
@@ -19,7 +19,8 @@ from hand_urdf.urdf_builder import URDF_DIR
 from .actuator import SeaCalibration, SeriesElasticActuator, TensionSensor
 from .bullet_sim import BulletSim
 from .objects import GRASPS, CylinderObject, cylinder_centre, material, thumb_cylinder_centre
-from .psf_module import PsfModule, check_routing_friction
+from .psf_module import check_routing_friction
+from .tendon_bank import BACKENDS, BankChannel, ChannelView, TendonBank
 
 
 THUMB = "thumb"  # the ``finger`` name of the thumb IP channel
@@ -132,7 +133,8 @@ class FingerBenchEnv(gym.Env):
     ``sensor_noise`` (ADC noise on), ``randomise`` (unit variation of springs/SEA/sensor/pad/motor, object
     placement +-1 mm; the device then calibrates eq. (3) on a simulated load cell), ``routing_friction``
     (Coulomb coefficient in [0, 1), a real finite number), ``observation`` (calibrated, raw), ``hand`` (a
-    :class:`HandParams`). Invalid options raise at construction: ``TypeError`` for a wrong type (a bool
+    :class:`HandParams`), ``backend`` (the plant's tendon bank: ``"c"`` compiled, default, or ``"python"``,
+    its reference; bit-identical). Invalid options raise at construction: ``TypeError`` for a wrong type (a bool
     option given ``"False"`` or ``1``, a name given a number), ``ValueError`` for a value outside the
     allowed set or range, naming the parameter and what it accepts.
     :meth:`apply_fingertip_force` pushes the fingertip for disturbance studies.
@@ -151,7 +153,9 @@ class FingerBenchEnv(gym.Env):
       nonlinear penalty law per infill); all of them change trajectories, hence v1. The finger now leaves
       its stop at ~1.9 N, closes in ~1.32 s and keeps its proximal phalanx on a rigid cylinder to 40 N.
       Also in v1: ``finger="thumb"`` runs the thumb IP channel (one tendon joint; info adds ``q_ip``); the
-      fingers' trajectories are unchanged by it.
+      fingers' trajectories are unchanged by it. The plant runs on :class:`~envs.tendon_bank.TendonBank`
+      (issue 9: one channel, no sampling skew, compiled by default; ``module`` is its
+      :class:`~envs.tendon_bank.ChannelView`), bit-identical to the former ``PsfModule``, so v1 stays.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
@@ -159,13 +163,14 @@ class FingerBenchEnv(gym.Env):
     def __init__(self, finger: str = "middle", orientation: str = "sideways", preload: str = "late_pip",
                  obj: Optional[str] = None, stiffness: str = "rigid", sensor_noise: bool = True,
                  randomise: bool = False, routing_friction: float = 0.0, observation: str = "calibrated",
-                 hand: HandParams = DEFAULT_HAND, render_mode: Optional[str] = None) -> None:
+                 hand: HandParams = DEFAULT_HAND, render_mode: Optional[str] = None, backend: str = "c") -> None:
         # every option is checked here, once: the 1 kHz step trusts them
         if not isinstance(hand, HandParams):
             raise TypeError(f"hand must be a HandParams, got {type(hand).__name__}")
         if obj is not None:
             _check_name("obj", obj, GRASPS)
         _check_name("observation", observation, ("calibrated", "raw"))
+        self.backend = _check_name("backend", backend, BACKENDS)
         if render_mode is not None:
             _check_name("render_mode", render_mode, ("rgb_array",))
         self.nominal_hand = hand
@@ -211,7 +216,8 @@ class FingerBenchEnv(gym.Env):
         self.observation_space = spaces.Box(low=low, high=high, dtype=np.float32)
         self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(1,), dtype=np.float32)
         self.sim: Optional[BulletSim] = None
-        self.module: Optional[PsfModule] = None
+        self.bank: Optional[TendonBank] = None  # the one-channel tendon bank (sample_skew None: no latency)
+        self.module: Optional[ChannelView] = None  # its channel, with PsfModule's attributes
         self.object: Optional[CylinderObject] = None
         self.tick = 0
         self.failure: Optional[str] = None  # why the episode was truncated by a simulator failure
@@ -229,9 +235,13 @@ class FingerBenchEnv(gym.Env):
         # the (possibly randomised) hand's digit; the bench modules name their joints f_* and t_*
         digit = hand.thumb if self.is_thumb else hand.finger(self.finger_name)
         self.digit = digit
-        self.module = PsfModule(sim, body, "t" if self.is_thumb else "f", digit, hand, self.spring_preload,
-                                calibration, rng if self.sensor_noise else None, sensor_noise=self.sensor_noise,
-                                routing_friction=self.routing_friction)
+        joints = ("t_ip", "t_pad") if self.is_thumb else ("f_mcp", "f_pip", "f_pad")
+        channel = BankChannel(self.finger_name, "thumb_ip" if self.is_thumb else "finger", digit, self.spring_preload,
+                              calibration, joints, sample_skew=None)
+        self.bank = TendonBank(sim, body, [channel], hand, rng if self.sensor_noise else None,
+                               sensor_noise=self.sensor_noise, routing_friction=self.routing_friction,
+                               backend=self.backend)
+        self.module = ChannelView(self.bank, 0)
         self._proximal_link = _NO_LINK if self.module.proximal_link is None else self.module.proximal_link
         self.object = None
         if self.obj is not None:
@@ -375,4 +385,5 @@ class FingerBenchEnv(gym.Env):
         if self.sim is not None:
             self.sim.close()
             self.sim = None
+            self.bank = None
             self.module = None

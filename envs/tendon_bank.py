@@ -329,7 +329,12 @@ class TendonBank:
                          for c, lim in zip(channels, self.limits)]
             self._offsets = np.cumsum([0] + [len(js) for js in joints])[:-1].tolist()
         else:
-            from ._bank.cbank import CBank  # the compiled twin, only when asked for
+            try:
+                from ._bank.cbank import CBank  # the compiled twin, only when asked for
+            except ImportError as err:
+                raise ImportError("the compiled tendon bank (envs._bank._tendon_bank) is not built: run "
+                                  "`python -m pip install --no-deps --no-build-isolation -e .`, or pass "
+                                  "backend='python'") from err
             self._c = CBank(self, rng_used)
         for i, c in enumerate(channels):  # at rest until the first sense
             self.q[i, :2] = c.params.initial_angle
