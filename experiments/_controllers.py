@@ -26,10 +26,28 @@ import numpy as np
 
 from envs.core import ACTION_LINEAR, ACTION_SIZE, TickReading
 from policies.coordinator import GraspConfig, HandCommand, HandCoordinator, HandEvent, Phase
+from hand_urdf.arm import palm_pose
 from policies.reference_tables import channel_tables
 from policies.state_machine import Thresholds
 
 GRASPS = {"power": HandCommand.GRASP_POWER, "tripod": HandCommand.GRASP_TRIPOD}
+_TABLES: Dict[str, list] = {}
+
+
+def _tables(orientation: str) -> list:
+    """Every channel's reference tables for a named hand orientation (computed once per process)."""
+    if orientation not in _TABLES:
+        _TABLES[orientation] = channel_tables(orientation=orientation)
+    return _TABLES[orientation]
+
+
+def hand_orientation(arm_joints: np.ndarray) -> str:
+    """The named orientation (``hand_urdf.frames.ORIENTATIONS``) nearest the hand's pose, from the arm's
+    joint angles through the merged body's forward kinematics (R_hand): ``sideways`` when gravity lies
+    mostly along the finger joints' axes (palm y), else ``palm_down``."""
+    _, rot = palm_pose(np.asarray(arm_joints, dtype=float))
+    g = rot.T @ np.array([0.0, 0.0, -1.0])  # gravity direction in the palm (= finger) frame
+    return "sideways" if abs(g[1]) >= abs(g[2]) else "palm_down"
 
 
 @dataclass
@@ -40,6 +58,19 @@ class GraspRecord:
     finger_events: List[Tuple[int, int, str]] = field(default_factory=list)  # (channel, tick, Event name)
     phases: List[int] = field(default_factory=list)  # per tick
     estimates: Optional[list] = None  # per channel Estimates at the end
+    # the raw stream the device saw, per tick (a hand trace: policies.coordinator.load_grasp_trace's keys)
+    ticks: List[int] = field(default_factory=list)
+    codes: List[np.ndarray] = field(default_factory=list)
+    counts: List[np.ndarray] = field(default_factory=list)
+    cmc_counts: List[int] = field(default_factory=list)
+    command: List[int] = field(default_factory=list)
+
+    def trace(self) -> Dict[str, np.ndarray]:
+        """The recorded stream as arrays (``np.savez`` it to get a replayable hand trace)."""
+        return {"ticks": np.asarray(self.ticks, dtype=np.int64), "codes": np.asarray(self.codes, dtype=np.int64),
+                "counts": np.asarray(self.counts, dtype=np.int64),
+                "cmc_counts": np.asarray(self.cmc_counts, dtype=np.int64),
+                "command": np.asarray(self.command, dtype=np.int64)}
 
 
 class RuleBasedHandGrasp:
@@ -65,17 +96,15 @@ class RuleBasedHandGrasp:
         self.lift_speed = float(lift_speed)
         self.ee_speed = float(ee_speed)
         self.record_on = record
-        self._tables = channel_tables()
         self.coordinator: Any = None
+        self.orientation = "sideways"
 
     # ------------------------------------------------------------------ device half
     def reset(self, calibration) -> None:
-        args = (self._tables, list(calibration.pairs), calibration.metres_per_count, self.thresholds)
-        if self.firmware:
-            from firmware_port.fsm import FirmwareHandCoordinator
-            self.coordinator = FirmwareHandCoordinator(*args, grasp=self.grasp_config)
-        else:
-            self.coordinator = HandCoordinator(*args, grasp=self.grasp_config)
+        # the coordinator is configured on the first tick, once the host has told the device how the hand
+        # is held (its reference tables are computed for that gravity direction: R_hand of eq. (5))
+        self.calibration = calibration
+        self.coordinator = None
         self._command = GRASPS[self.grasp]
         self.lift = False
         self.phase = Phase.IDLE
@@ -83,8 +112,20 @@ class RuleBasedHandGrasp:
         self._confirmed = False
         self.record = GraspRecord()
 
+    def _configure(self) -> None:
+        cal = self.calibration
+        args = (_tables(self.orientation), list(cal.pairs), cal.metres_per_count, self.thresholds)
+        if self.firmware:
+            from firmware_port.fsm import FirmwareHandCoordinator
+            self.coordinator = FirmwareHandCoordinator(*args, grasp=self.grasp_config)
+        else:
+            self.coordinator = HandCoordinator(*args, grasp=self.grasp_config)
+
     def __call__(self, r: TickReading) -> Tuple[np.ndarray, float]:
-        out = self.coordinator.grasp_step(r.codes, r.counts, r.tick, r.cmc_counts, self._command)
+        if self.coordinator is None:
+            self._configure()
+        cmd = self._command
+        out = self.coordinator.grasp_step(r.codes, r.counts, r.tick, r.cmc_counts, cmd)
         self._command = HandCommand.NONE
         self.lift = out.lift
         self.phase = out.phase
@@ -93,6 +134,11 @@ class RuleBasedHandGrasp:
             rec.hand_events.extend((t, HandEvent(e).name, a) for t, e, a in out.hand_events)
             rec.finger_events.extend((i, t, e.name) for i, t, e in out.hand.events)
             rec.phases.append(int(out.phase))
+            rec.ticks.append(r.tick)
+            rec.codes.append(np.array(r.codes))
+            rec.counts.append(np.array(r.counts))
+            rec.cmc_counts.append(int(r.cmc_counts))
+            rec.command.append(int(cmd))
         duties = np.array([float(f.duty) for f in out.hand.fingers])
         return duties, float(out.hand.cmc_duty)
 
@@ -100,6 +146,8 @@ class RuleBasedHandGrasp:
     def act(self, obs: Dict[str, np.ndarray], control_dt: float) -> np.ndarray:
         """The host's action for the next step (the device sets the duties; only the arm moves here)."""
         a = np.zeros(ACTION_SIZE, dtype=np.float32)
+        if self.coordinator is None:  # before the device's first tick: tell it how the hand is held
+            self.orientation = hand_orientation(obs["arm_joints"])
         if self.lift and self.lifted < self.lift_height:
             v = min(self.lift_speed, (self.lift_height - self.lifted) / control_dt)
             a[ACTION_LINEAR.start + 2] = v / self.ee_speed
