@@ -60,6 +60,21 @@ ARM_HAND_URDF = URDF_DIR / ARM_HAND_URDF_NAME
 
 LINEAR_SPEED = 0.25     # [m/s] ISO 10218-1 reduced speed for collaborative operation
 ANGULAR_SPEED = 1.0     # [rad/s] ours, see the module docstring
+# [m/s^2], [rad/s^2] ours: the TCP speed ramps up and brakes (trapezoidal profile, ~0.25 s to full speed).
+# Without them the speed steps from 0 to 0.25 m/s in one 1 ms tick (250 m/s^2 on the hand) and the fingers'
+# inertia lifts them off their extension stops by up to 0.75 deg against the springs' preload (measured).
+LINEAR_ACCELERATION = 1.0
+ANGULAR_ACCELERATION = 4.0
+# how far move_ee's goal may run ahead of the measured pose [m], [rad]
+GOAL_LEAD = 0.05
+GOAL_LEAD_ANGLE = 0.25
+# The controller's steps aim below the limits: within one control period the joints move on a straight
+# line in joint space, whose image in Cartesian space is not travelled at constant speed (measured: the
+# per-tick TCP speed peaks up to 1.1 % above the period's mean at 0.25 m/s, the angular speed up to 7.5 %
+# at 1 rad/s), and Bullet's velocity constraint lands up to 0.07 % above its target (3.1421 rad/s for 3.14).
+CARTESIAN_MARGIN = 0.97
+ANGULAR_MARGIN = 0.90
+JOINT_MARGIN = 0.99
 SOLVER_ITERATIONS = 20
 SOLVER_RESIDUAL = 1e-4
 
@@ -131,8 +146,10 @@ def matrix_to_rotvec(r: np.ndarray) -> np.ndarray:
 
 
 def rotation_angle(r: np.ndarray) -> float:
-    """Angle [rad] of a rotation matrix, in [0, pi]."""
-    return math.acos(max(-1.0, min(1.0, (float(np.trace(r)) - 1.0) / 2.0)))
+    """Angle [rad] of a rotation matrix, in [0, pi] (from the quaternion's atan2: acos of the trace loses
+    ~1e-4 rad near zero to rounding)."""
+    x, y, z, w = matrix_to_quat(r)
+    return 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), w)
 
 
 # ----------------------------------------------------------------------------------------------- robot
@@ -149,6 +166,8 @@ class Arm:
     def __init__(self, sim: BulletSim, base_position: Sequence[float] = (0.0, 0.0, 0.0),
                  base_orientation: Sequence[float] = (0.0, 0.0, 0.0, 1.0), control_dt: float = 0.02,
                  linear_speed: float = LINEAR_SPEED, angular_speed: float = ANGULAR_SPEED,
+                 linear_acceleration: float = LINEAR_ACCELERATION,
+                 angular_acceleration: float = ANGULAR_ACCELERATION,
                  tcp_offset: Optional[Sequence[float]] = None, ik_iterations: int = 10,
                  ik_residual: float = 1e-6, ik_damping: float = 0.01,
                  self_collision: bool = False, arm: ArmParams = DEFAULT_ARM) -> None:
@@ -157,6 +176,9 @@ class Arm:
         self.control_dt = float(control_dt)
         self.linear_speed = float(linear_speed)
         self.angular_speed = float(angular_speed)
+        self.linear_acceleration = float(linear_acceleration)
+        self.angular_acceleration = float(angular_acceleration)
+        self._speed = (0.0, 0.0)   # the TCP speeds commanded in the last control step [m/s], [rad/s]
         self.ik_iterations = int(ik_iterations)
         self.ik_residual = float(ik_residual)
         self.ik_damping = float(ik_damping)
@@ -245,6 +267,9 @@ class Arm:
         for j, angle in zip(self.arm_joints, q, strict=True):
             self._reset_joint(j, float(angle), 0.0)
         self._q_ik = q.copy()
+        self._speed = (0.0, 0.0)
+        p, quat = self.ee_pose()
+        self._goal = (p, quat_to_matrix(quat))   # move_ee's goal: where the arm is
         self._servo(np.zeros(6))
 
     def joint_angles(self) -> np.ndarray:
@@ -343,26 +368,50 @@ class Arm:
         p, q = self.ee_pose()
         r_now = quat_to_matrix(q)
         r_goal = quat_to_matrix(orientation)
-        dp = np.asarray(position, dtype=float) - p
+        self._goal = (np.asarray(position, dtype=float).copy(), r_goal)
+        dp = self._goal[0] - p
         rv = matrix_to_rotvec(r_goal @ r_now.T)            # world-frame rotation still to go
         dist, ang = float(np.linalg.norm(dp)), float(np.linalg.norm(rv))
+        t = self.control_dt
+        # trapezoidal profile: at most the speed limit, at most one step of acceleration above the last
+        # step's speed, and no faster than what brakes to rest at the target
+        v = min(CARTESIAN_MARGIN * self.linear_speed, self._speed[0] + self.linear_acceleration * t,
+                math.sqrt(2.0 * self.linear_acceleration * dist))
+        w = min(ANGULAR_MARGIN * self.angular_speed, self._speed[1] + self.angular_acceleration * t,
+                math.sqrt(2.0 * self.angular_acceleration * ang))
         s = 1.0
-        if dist > self.linear_speed * self.control_dt:
-            s = self.linear_speed * self.control_dt / dist
-        if ang > self.angular_speed * self.control_dt:
-            s = min(s, self.angular_speed * self.control_dt / ang)
+        if dist > v * t:
+            s = v * t / dist
+        if ang > w * t:
+            s = min(s, w * t / ang)
+        self._speed = (s * dist / t, s * ang / t)
         p_cmd = p + s * dp
         r_cmd = rotvec_to_matrix(s * rv) @ r_now
         self._q_ik = self.solve_ik(p_cmd, matrix_to_quat(r_cmd))
         v = (self._q_ik - self.joint_angles()) / self.control_dt
-        peak = float(np.max(np.abs(v) / self.velocity_limit))
+        peak = float(np.max(np.abs(v) / (JOINT_MARGIN * self.velocity_limit)))
         if peak > 1.0:
             v /= peak
         self._servo(v)
 
     def move_ee(self, delta_position: Sequence[float], delta_rotvec: Sequence[float]) -> None:
-        """``set_ee_target`` relative to the current TCP pose: ``delta_position`` (3,) [m] and
-        ``delta_rotvec`` (3,) [rad] (axis * angle), both in the world frame."""
+        """Shift the goal by ``delta_position`` (3,) [m] and ``delta_rotvec`` (3,) [rad] (axis * angle),
+        both in the world frame, then ``set_ee_target`` it. The goal is the last target (the TCP pose
+        after ``reset`` / ``ik_reset``), so a stream of small deltas is a goal moving at delta / control_dt
+        that the arm follows with its profile (relative to the *measured* pose, each delta would be a
+        target to brake at: never up to speed). The goal stays within :data:`GOAL_LEAD` [m] and
+        :data:`GOAL_LEAD_ANGLE` [rad] of the measured pose, so deltas beyond what the arm can follow do not
+        pile up."""
         p, q = self.ee_pose()
-        r = rotvec_to_matrix(delta_rotvec) @ quat_to_matrix(q)
-        self.set_ee_target(p + np.asarray(delta_position, dtype=float), matrix_to_quat(r))
+        r_now = quat_to_matrix(q)
+        goal_p = self._goal[0] + np.asarray(delta_position, dtype=float)
+        lead = goal_p - p
+        d = float(np.linalg.norm(lead))
+        if d > GOAL_LEAD:
+            goal_p = p + lead * (GOAL_LEAD / d)
+        goal_r = rotvec_to_matrix(delta_rotvec) @ self._goal[1]
+        rv = matrix_to_rotvec(goal_r @ r_now.T)
+        a = float(np.linalg.norm(rv))
+        if a > GOAL_LEAD_ANGLE:
+            goal_r = rotvec_to_matrix(rv * (GOAL_LEAD_ANGLE / a)) @ r_now
+        self.set_ee_target(goal_p, matrix_to_quat(goal_r))
