@@ -350,3 +350,25 @@ def test_one_joint_read_and_one_torque_write_per_tick(monkeypatch):
             bank.sense()
             assert calls == [("setJointMotorControlArray", m) for m in expect] + [("getJointStates", None)]
             sim.close()
+
+
+@pytest.mark.parametrize("finger,obj,mu", [("index", "adaptive", 0.0), ("thumb", "distal_only", 0.4)])
+def test_finger_bench_runs_the_same_episode_on_either_backend(finger, obj, mu):
+    """FingerBench's plant is the bank: the compiled default and the Python reference give the same
+    observations and info, tick for tick, with contact, noise and randomisation on."""
+    from envs.finger_bench import FingerBenchEnv
+
+    duties = _duties(1, 1500, seed=3, scripted=False)[:, 0]
+    runs = []
+    for backend in ("python", "c"):
+        env = FingerBenchEnv(finger=finger, obj=obj, randomise=True, routing_friction=mu, backend=backend)
+        obs, info = env.reset(seed=12)
+        rows = [(obs.tolist(), info)]
+        for d in duties:
+            obs, _, _, trunc, info = env.step(np.array([d], dtype=np.float32))
+            rows.append((obs.tolist(), info))
+            assert not trunc
+        runs.append(rows)
+        env.close()
+    assert runs[0] == runs[1]
+    assert max(info["force_distal"] for _, info in runs[1]) > 1.0  # the digit did reach the cylinder
