@@ -1,5 +1,10 @@
 """The PSF module in PyBullet: one digit body driven through its tendon by an MPC-SEA.
 
+The single-digit reference of the plant: the envs run their channels on :class:`envs.tendon_bank.TendonBank`
+(one joint read and one torque write per tick for all channels of a body, compiled by default), which
+``tests/test_tendon_bank.py`` holds bit-identical to this class, one channel on every bench module and five
+on ``hand.urdf``.
+
 Two kinds of PSF channel share this class (the hand's five channels, ``policies.reference_tables.CHANNELS``):
 
 * a finger (:class:`~hand_urdf.params.FingerParams`): two tendon joints ``{prefix}_mcp``, ``{prefix}_pip``

@@ -9,6 +9,7 @@ channel order, the draws :class:`envs.actuator.TensionSensor` makes.
 
 from __future__ import annotations
 
+from operator import itemgetter
 from typing import List, Sequence, Tuple
 
 import numpy as np
@@ -21,6 +22,7 @@ from ..psf_module import _ON_STOP, _STOP_BAND, digit_constants
 from ._tendon_bank import ffi, lib
 
 BLOCK = TensionSensor._BLOCK
+_first, _second = itemgetter(0), itemgetter(1)
 
 
 def extension_is_current() -> bool:
@@ -140,9 +142,8 @@ class CBank:
 
     def sense(self, states: Sequence[tuple]) -> None:
         q, qd, n = self._q_in, self._qd_in, self._n_read
-        pos, vel, _, _ = zip(*states)
-        q[0:n] = pos
-        qd[0:n] = vel
+        q[0:n] = list(map(_first, states))  # positions and velocities: the states' first two fields
+        qd[0:n] = list(map(_second, states))
         if self._noisy:
             if self._ni >= BLOCK:
                 rng, lsb, noise = self._rng, self._lsb, self._noise

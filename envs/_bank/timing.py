@@ -4,8 +4,9 @@ and one write each), by the Python reference bank and by the compiled bank.
 
 Each variant runs the same duty script (close at full duty, then hold at 0.3: the fingers move, reach
 their stops and load) on its own world; the variants are interleaved repeat by repeat so that machine load
-hits them alike, and min and median over the repeats are reported. ``layer`` is the loop's time minus the
-``stepSimulation`` time measured inside the same loop (the physics of that moving scene).
+hits them alike, and min and median over the repeats are reported. ``bare`` steps the same world with the
+channel joints' default motors off (as the layers have them) and no torques; ``layer`` is a loop's time
+minus the ``stepSimulation`` time measured inside the same loop (the physics of that moving scene).
 
     python -m envs._bank.timing [--ticks 1500] [--repeats 7]
 """
@@ -51,6 +52,10 @@ def _run(variant: str, ticks: int) -> Dict[str, float]:
     duties = [[_duty(k)] * 5 for k in range(ticks)]
     stepping = 0.0
     if variant == "bare":
+        # the same world with the channel joints' default motors off, as every layer has them, no torques
+        idx = sim.joint_indices(body)
+        sim.free_joints(body, [idx[j] for n in PSF_CHANNELS for j in CHANNELS_BY_NAME[n].joints
+                               + (CHANNELS_BY_NAME[n].pad_joint,)])
         t0 = clock()
         for _ in range(ticks):
             step()
