@@ -12,18 +12,23 @@ the palm frame's quaternion (xyzw), both in the world.
 
 **Control** (one call of ``set_ee_target`` or ``move_ee`` per control step of period ``control_dt``):
 
-1. Cartesian speed limit of a collaborative arm: from the *measured* TCP pose, the commanded pose moves
-   toward the target along the straight line (and the rotation along its geodesic, in step) by at most
-   ``linear_speed * control_dt`` [m] and ``angular_speed * control_dt`` [rad]: 0.25 m/s, the reduced
-   speed of ISO 10218-1 (5.6) for collaborative operation, and 1.0 rad/s (ours; the RB5's nameplate TCP
-   speed is 1 m/s). Starting from the measured pose means a lagging arm never catches up faster than
-   the limit.
-2. ``calculateInverseKinematics`` on the palm link (the TCP target moved back to the palm origin) with
-   the joint limits, a rest pose and up to ``ik_iterations`` iterations, seeded with the last solution.
+1. Cartesian limits of a collaborative arm: from the *measured* TCP pose, the commanded pose moves
+   toward the target along the straight line (and the rotation along its geodesic, in step, so both
+   arrive together) with a trapezoidal speed profile: at most 0.25 m/s (the reduced speed of ISO
+   10218-1 for collaborative operation; the RB5's nameplate TCP speed is 1 m/s) and 1.0 rad/s, at most
+   1 m/s^2 and 4 rad/s^2 more than the last step's speed, and braking to rest at the target (all ours
+   but the 0.25 m/s). Starting from the measured pose means a lagging arm never catches up faster than
+   the limits. The steps aim at 97 % (linear) and 90 % (angular) of the limits so that the per-tick
+   speed stays below them (:data:`CARTESIAN_MARGIN`).
+2. ``calculateInverseKinematics`` on the palm link (the TCP target moved back to the palm origin),
+   damped least squares with jointDamping 0.01 (0.1 needs ~20 iterations for a 5 mm step, 0.01 three
+   to five), up to ``ik_iterations`` = 10 iterations from the body's current state, clipped to the joint
+   limits. Bullet's null-space variant (joint limits + rest pose) is used only for the first round of
+   ``ik_reset``, to pick the branch of :data:`REST_POSE`: it stops millimetres short of the target.
 3. Joint servo: every arm joint is sent ``v = (q_ik - q) / control_dt``, scaled down as a vector so that
-   no joint exceeds 3.14 rad/s (joint.yaml's velocity), in Bullet's POSITION_CONTROL with positionGain
-   0, velocityGain 1 and the joint's effort (``hand_urdf.arm``: 150 / 28 N m) as the force bound, and
-   the speed limit also as Bullet's ``maxVelocity`` clamp. A zero position gain makes the motor a
+   no joint exceeds 99 % of 3.14 rad/s (joint.yaml's velocity), in Bullet's POSITION_CONTROL with
+   positionGain 0, velocityGain 1, the joint's effort (``hand_urdf.arm``: 150 / 28 N m) as the force
+   bound and 3.14 rad/s as Bullet's ``maxVelocity`` clamp. A zero position gain makes the motor a
    velocity constraint that holds ``v`` for the whole control period, so the joint lands on ``q_ik`` at
    its end; a nonzero gain would add ``kp (q_ik - q) / dt`` on top and overshoot the speed limits (the
    position loop is the ``1 / control_dt`` feedback above, closed at the control rate).
@@ -61,8 +66,9 @@ ARM_HAND_URDF = URDF_DIR / ARM_HAND_URDF_NAME
 LINEAR_SPEED = 0.25     # [m/s] ISO 10218-1 reduced speed for collaborative operation
 ANGULAR_SPEED = 1.0     # [rad/s] ours, see the module docstring
 # [m/s^2], [rad/s^2] ours: the TCP speed ramps up and brakes (trapezoidal profile, ~0.25 s to full speed).
-# Without them the speed steps from 0 to 0.25 m/s in one 1 ms tick (250 m/s^2 on the hand) and the fingers'
-# inertia lifts them off their extension stops by up to 0.75 deg against the springs' preload (measured).
+# Without them the speed steps from 0 to 0.25 m/s in one 1 ms tick (250 m/s^2 on the hand): measured, the
+# finger joints then leave their extension stops by up to 0.75 deg (0.41 deg with the profile, the limit-row
+# jolt described in tests/test_arm_robot.py).
 LINEAR_ACCELERATION = 1.0
 ANGULAR_ACCELERATION = 4.0
 # how far move_ee's goal may run ahead of the measured pose [m], [rad]

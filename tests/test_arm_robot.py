@@ -289,9 +289,10 @@ def test_fingers_stay_on_their_stops_while_the_arm_moves(sim):
 
     _drive(sim, arm, [0.4, -0.25, 0.40], SIDE, 3.0, (hold, record))
     _drive(sim, arm, [0.45, 0.2, 0.10], DOWN, 3.0, (hold, record))
-    # while moving: the joints jolt into their stops by up to 0.41 deg (measured, index PIP, at control
-    # period boundaries, every solver setting tried: 10/20/50 iterations, residual 1e-4/1e-7), back within
-    # ~10 ms; never off the stops by more than that
+    # while the hand turns, a joint that lifts off its stop by a hair loses Bullet's limit row for a tick and
+    # the preload alone accelerates the light distal (~4000 rad/s^2): measured jolts 0.41 deg *into* the
+    # stop (index PIP, -7.1 rad/s for one tick, every 40 ms at 0.9 rad/s of palm rotation; the same at
+    # 10/20/50 iterations, residual 1e-4/1e-7, without the table), back within ~10 ms
     assert worst["dev"] < 0.5 * DEG, math.degrees(worst["dev"])
     # no drift: once the arm has stopped, every joint is back on its stop
     q = np.array([s[0] for s in c.getJointStates(arm.body, idx)])
