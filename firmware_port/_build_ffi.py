@@ -54,8 +54,27 @@ typedef struct { const psf_tables_t *tab[5]; const psf_thresholds_t *th; float c
 typedef struct { int32_t tick; int32_t code[5]; int32_t counts[5]; psf_command_t command[5]; int32_t cmc_counts;
     int32_t cmc_target; bool cmc_enable; } psf_hand_in_t;
 typedef struct { psf_tick_out_t finger[5]; bool pause[5]; psf_est_t est[5]; float cmc_duty; } psf_hand_out_t;
-typedef struct { psf_finger_t finger[5]; bool active[5]; bool contacted[5]; int32_t first; bool released; ...; }
-    psf_hand_t;
+typedef enum { PSF_PHASE_IDLE = 0, PSF_PHASE_OPPOSE = 1, PSF_PHASE_CLOSE = 2, PSF_PHASE_LOAD = 3,
+    PSF_PHASE_READY = 4, PSF_PHASE_HOLDING = 5, PSF_PHASE_RELEASE = 6 } psf_phase_t;
+typedef enum { PSF_GRASP_NONE = 0, PSF_GRASP_POWER = 1, PSF_GRASP_TRIPOD = 2 } psf_grasp_type_t;
+typedef enum { PSF_HCMD_NONE = 0, PSF_HCMD_GRASP_POWER = 1, PSF_HCMD_GRASP_TRIPOD = 2, PSF_HCMD_LIFTED = 3,
+    PSF_HCMD_RELEASE = 4, PSF_HCMD_STOP = 5 } psf_hand_command_t;
+typedef enum { PSF_HEV_NONE = 0, ... } psf_hand_event_t;
+#define PSF_MAX_HAND_EVENTS ...
+#define PSF_THUMB_IP ...
+typedef struct { int32_t cmc_target; uint32_t channels; int32_t min_channels; } psf_grasp_type_config_t;
+typedef struct { psf_grasp_type_config_t type[2]; int32_t cmc_open_target; int32_t cmc_tolerance; int32_t cmc_dwell;
+    int32_t oppose_timeout; int32_t close_timeout; int32_t load_timeout; int32_t release_timeout;
+    int32_t drop_count; } psf_grasp_config_t;
+typedef struct { psf_grasp_config_t cfg; psf_phase_t phase; psf_grasp_type_t type; int32_t phase_tick; int32_t dwell;
+    bool lost[5]; bool touched[5]; bool support_lost[5]; psf_command_t pending[5]; } psf_grasp_t;
+typedef struct { int32_t tick; int32_t code[5]; int32_t counts[5]; int32_t cmc_counts; psf_hand_command_t command; }
+    psf_grasp_in_t;
+typedef struct { int32_t tick; psf_hand_event_t event; int32_t arg; } psf_hand_evrec_t;
+typedef struct { psf_hand_out_t hand; psf_command_t command[5]; psf_phase_t phase; psf_grasp_type_t type; bool lift;
+    int32_t cmc_target; bool cmc_enable; uint32_t n_events; psf_hand_evrec_t events[...]; } psf_grasp_out_t;
+typedef struct { psf_finger_t finger[5]; bool active[5]; bool contacted[5]; int32_t first; bool released;
+    psf_grasp_t grasp; ...; } psf_hand_t;
 
 void psf_thresholds_default(psf_thresholds_t *th);
 int psf_finger_init(psf_finger_t *f, const psf_tables_t *tab, const psf_thresholds_t *th, float cal_slope,
@@ -69,6 +88,9 @@ float psf_pip_inverse(const psf_tables_t *tab, float length);
 int psf_hand_init(psf_hand_t *h, const psf_hand_config_t *cfg);
 void psf_hand_step(psf_hand_t *h, const psf_hand_in_t *in, psf_hand_out_t *out);
 bool psf_hand_pause_for(const psf_hand_t *h, int32_t i);
+void psf_grasp_config_default(psf_grasp_config_t *g);
+int psf_hand_set_grasp_config(psf_hand_t *h, const psf_grasp_config_t *g);
+void psf_hand_grasp_step(psf_hand_t *h, const psf_grasp_in_t *in, psf_grasp_out_t *out);
 const psf_tables_t *psf_tables_default(void);
 const psf_tables_t *psf_tables_channel(int32_t channel);
 const char *psf_source_hash(void);

@@ -14,7 +14,8 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from policies.coordinator import N, HandOutput, per_channel_tables
+from policies.coordinator import (N, GraspConfig, GraspOutput, GraspType, GraspTypeConfig, HandCommand, HandEvent,
+                                  HandOutput, Phase, per_channel_tables)
 from policies.reference_tables import FingerTables, UniformTable
 from policies.state_machine import Command, Estimates, Event, State, Thresholds, TickOutput
 
@@ -124,7 +125,7 @@ class FirmwareHandCoordinator:
 
     def __init__(self, tables: FingerTables | Sequence[FingerTables], calibrations: Sequence[Tuple[float, float]],
                  metres_per_count: float, thresholds: Thresholds = Thresholds(), cmc_gain: float = 0.01,
-                 cmc_max_duty: float = 1.0) -> None:
+                 cmc_max_duty: float = 1.0, grasp: GraspConfig = GraspConfig()) -> None:
         tabs = per_channel_tables(tables, calibrations)
         self._tabs = [CTables(t) for t in tabs]
         self._th = c_thresholds(thresholds)
@@ -142,10 +143,30 @@ class FirmwareHandCoordinator:
         self._out = ffi.new("psf_hand_out_t *")
         if lib.psf_hand_init(self._h, self._cfg) != 0:
             raise ValueError("thresholds do not fit the firmware's fixed buffers")
+        self._gcfg = c_grasp_config(grasp)
+        if lib.psf_hand_set_grasp_config(self._h, self._gcfg) != 0:
+            raise ValueError("the C port rejects this grasp config")
+        self._gin = ffi.new("psf_grasp_in_t *")
+        self._gout = ffi.new("psf_grasp_out_t *")
 
     @property
     def first(self) -> int:
         return int(self._h.first)
+
+    @property
+    def phase(self) -> Phase:
+        return Phase(int(self._h.grasp.phase))
+
+    @property
+    def grasp(self) -> GraspType:
+        return GraspType(int(self._h.grasp.type))
+
+    @property
+    def lift(self) -> bool:
+        return self.phase in (Phase.READY, Phase.HOLDING)
+
+    def estimates_all(self) -> List[Estimates]:
+        return [self.estimates(i) for i in range(N)]
 
     def states(self) -> List[State]:
         return [State(int(self._h.finger[i].state)) for i in range(N)]
@@ -164,8 +185,46 @@ class FirmwareHandCoordinator:
             inp.command[i] = int(commands[i]) if commands is not None else 0
         inp.cmc_counts, inp.cmc_target, inp.cmc_enable = int(cmc_counts), int(cmc_target), bool(cmc_enable)
         lib.psf_hand_step(self._h, inp, self._out)
-        o = self._out
-        outs = [TickOutput(F32(o.finger[i].duty), State(int(o.finger[i].state)), _events(o.finger[i]))
-                for i in range(N)]
-        return HandOutput(outs, [bool(o.pause[i]) for i in range(N)], F32(o.cmc_duty),
-                          [(i, t, e) for i, oo in enumerate(outs) for t, e in oo.events])
+        return _hand_output(self._out)
+
+    def grasp_step(self, codes: Sequence[int], counts: Sequence[int], tick: int, cmc_counts: int,
+                   command: HandCommand = HandCommand.NONE) -> GraspOutput:
+        """The C ``psf_hand_grasp_step`` behind :meth:`policies.coordinator.HandCoordinator.grasp_step`."""
+        inp = self._gin
+        inp.tick = int(tick)
+        for i in range(N):
+            inp.code[i] = int(codes[i])
+            inp.counts[i] = int(counts[i])
+        inp.cmc_counts, inp.command = int(cmc_counts), int(command)
+        lib.psf_hand_grasp_step(self._h, inp, self._gout)
+        o = self._gout
+        return GraspOutput(_hand_output(o.hand), [Command(int(o.command[i])) for i in range(N)], Phase(int(o.phase)),
+                           GraspType(int(o.type)), bool(o.lift), int(o.cmc_target), bool(o.cmc_enable),
+                           [(int(o.events[k].tick), HandEvent(int(o.events[k].event)), int(o.events[k].arg))
+                            for k in range(o.n_events)])
+
+
+def _hand_output(o) -> HandOutput:
+    outs = [TickOutput(F32(o.finger[i].duty), State(int(o.finger[i].state)), _events(o.finger[i])) for i in range(N)]
+    return HandOutput(outs, [bool(o.pause[i]) for i in range(N)], F32(o.cmc_duty),
+                      [(i, t, e) for i, oo in enumerate(outs) for t, e in oo.events])
+
+
+def c_grasp_config(g: GraspConfig):
+    """A psf_grasp_config_t with the dataclass's values (channel tuples as bit masks)."""
+    c = ffi.new("psf_grasp_config_t *")
+    for k, t in enumerate((g.power, g.tripod)):
+        c.type[k].cmc_target, c.type[k].channels, c.type[k].min_channels = int(t.cmc_target), t.mask, int(t.min_channels)
+    for name in ("cmc_open_target", "cmc_tolerance", "cmc_dwell", "oppose_timeout", "close_timeout", "load_timeout",
+                 "release_timeout", "drop_count"):
+        setattr(c, name, int(getattr(g, name)))
+    return c
+
+
+def grasp_config_from_c(c) -> GraspConfig:
+    """The GraspConfig a psf_grasp_config_t holds (to compare the C defaults with the Python ones)."""
+    types = [GraspTypeConfig(int(c.type[k].cmc_target), tuple(i for i in range(N) if (c.type[k].channels >> i) & 1),
+                             int(c.type[k].min_channels)) for k in range(2)]
+    return GraspConfig(types[0], types[1], *(int(getattr(c, n)) for n in (
+        "cmc_open_target", "cmc_tolerance", "cmc_dwell", "oppose_timeout", "close_timeout", "load_timeout",
+        "release_timeout", "drop_count")))

@@ -1,12 +1,12 @@
-"""Hand-level contact-pause coordinator: the golden model of the firmware's ``psf_hand_step``.
+"""Hand coordinator: the golden model of the firmware's ``psf_hand_step`` and ``psf_hand_grasp_step``.
 
 Five PSF channels (index, middle, ring, little, thumb IP), each a :class:`FingerStateMachine`, plus the
-thumb CMC rotation (a saturated proportional position loop on its encoder). While a grasp runs, the
+thumb CMC rotation (a saturated proportional position loop on its encoder). Two layers:
+
+**Per-finger layer** (``step``, unchanged from the contact-pause coordinator). While a grasp runs, the
 first finger to report a contact (PROXIMAL_CONTACT or DISTAL_CONTACT) is paused until every active
 finger has reported a contact; then it resumes, so the first finger does not push the object away
-from the others before they arrive.
-
-Rule, exactly as the C port (``firmware_port/src/psf_hand.c``) implements it:
+from the others before they arrive. Rule, exactly as the C port (``firmware_port/src/psf_hand.c``):
 
 * a finger becomes *active* when it reports STARTED, and stops being active (and forgets its contact)
   when its state is FAULT, IDLE or RELEASE after a tick;
@@ -17,22 +17,123 @@ Rule, exactly as the C port (``firmware_port/src/psf_hand.c``) implements it:
 * when no finger is active any more the grasp is over and the coordinator forgets ``first``.
 
 float32 like the finger model; the CMC duty is ``clip(gain * (f32(target) - f32(counts)), -max, max)``.
+
+**Grasp layer** (``grasp_step``: the paper's hand-level sequence, Section V; DESIGN.md "Policies": thumb
+opposition, contact-pause, loading, lift). It issues the per-finger commands and the CMC target itself
+and calls ``step``; the host sends one :class:`HandCommand` per tick and drives the arm. Phases::
+
+    IDLE --GRASP_POWER/GRASP_TRIPOD--> OPPOSE --|cmc - target| <= tol for dwell ticks--> CLOSE
+    CLOSE (START to the grasp's channels, STOP to the others; contact-pause) --every one touched--> LOAD
+    LOAD (each finger loads with rigidity evaluation, eqs. (12)-(13) of its own machine: RIGID on to the
+         target tension -> HOLD, SOFT -> HALTED_SOFT) --every one in HOLD or HALTED_SOFT--> READY (lift)
+    READY --LIFTED (host: the arm has lifted)--> HOLDING --SUPPORT_LOST on drop_count channels--> DROPPED
+    RELEASE (OPEN to all five, CMC to its open target) --all IDLE/FAULT, CMC within tol--> IDLE
+    any --STOP--> IDLE (STOP to all, CMC off);  any --RELEASE--> RELEASE
+
+Rules (same order of evaluation in C, one tick):
+
+1. The host command. STOP: IDLE at once. RELEASE: RELEASE (a no-op in RELEASE). GRASP_*: only in IDLE.
+   LIFTED: only in READY. Any other command in a phase is ignored and reported REJECTED (arg = command).
+2. OPPOSE, on this tick's CMC counts: the dwell counter counts consecutive ticks with
+   ``|cmc_counts - cmc_target| <= cmc_tolerance``; when it reaches ``cmc_dwell`` the hand enters CLOSE and
+   the START/STOP commands go out on this same tick; otherwise after ``oppose_timeout`` ticks in OPPOSE:
+   OPPOSE_TIMEOUT and RELEASE.
+3. The fingers step (``step``) with the commands of this tick (those of 1-2, else those a transition of
+   the previous tick left pending: OPEN after an abort, a timeout or a drop, STOP after a release timeout).
+4. From the fingers' outputs: in CLOSE, LOAD, READY and HOLDING a grasp channel whose state is FAULT or
+   HALTED_UNSTABLE is *lost* (CHANNEL_LOST, arg = channel, once). Fault rule: before the lift (CLOSE,
+   LOAD, READY) the grasp aborts (ABORTED, then RELEASE) when the thumb IP is lost (nothing opposes the
+   fingers) or fewer than the grasp type's ``min_channels`` remain; otherwise it goes on with the others.
+   After the lift (HOLDING) nothing is opened on a fault (the object is in the air; the worm drive and
+   the gearboxes hold the spools): the host sees CHANNEL_LOST and decides. Then, in CLOSE: a contact
+   event of a grasp channel marks it *touched*; every channel touched or lost: LOAD (ALL_CONTACT), else
+   after ``close_timeout`` ticks in CLOSE: CLOSE_TIMEOUT and RELEASE. In LOAD (also on the tick CLOSE
+   ended): every remaining channel in HOLD or HALTED_SOFT: READY, else after ``load_timeout``:
+   LOAD_TIMEOUT and RELEASE. In HOLDING: SUPPORT_LOST of a remaining channel marks it; when
+   ``max(1, min(drop_count, remaining))`` are marked: DROPPED and RELEASE (the object is gone: the hand
+   opens so that the host can retry). In RELEASE: every channel IDLE or FAULT and the CMC within
+   tolerance of its open target: RELEASED and IDLE; else after ``release_timeout``: RELEASE_TIMEOUT,
+   STOP to all on the next tick, IDLE.
+
+The ``lift`` output is true in READY and HOLDING. The CMC position loop runs in every phase but IDLE
+(target: the grasp type's opposition target; in RELEASE the open target). A channel left FAULT after a
+grasp stays FAULT (the machine leaves FAULT only on STOP): the host sends STOP to clear it.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import List, Optional, Sequence, Tuple
+import copy
+import enum
+from dataclasses import dataclass, field, fields
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from hand_urdf.params import DEFAULT_HAND
+
 from .reference_tables import CHANNELS, FingerTables, channel_tables
-from .state_machine import Command, Event, FingerStateMachine, State, Thresholds, TickOutput
+from .state_machine import Command, Estimates, Event, FingerStateMachine, State, Thresholds, TickOutput
 
 F32 = np.float32
 N = len(CHANNELS)  # CHANNELS: index, middle, ring, little, thumb_ip (policies.reference_tables)
+THUMB_IP = CHANNELS.index("thumb_ip")  # the opposing digit of both grasp types
 CONTACTS = (Event.PROXIMAL_CONTACT, Event.DISTAL_CONTACT)
 LEAVES = (State.FAULT, State.IDLE, State.RELEASE)
+LOST_STATES = (State.FAULT, State.HALTED_UNSTABLE)
+LOADED_STATES = (State.HOLD, State.HALTED_SOFT)
+EST_FIELDS = tuple(f.name for f in fields(Estimates))
+
+
+class Phase(enum.IntEnum):
+    """Hand-level state of the grasp layer (``psf_phase_t``)."""
+
+    IDLE = 0
+    OPPOSE = 1
+    CLOSE = 2
+    LOAD = 3
+    READY = 4
+    HOLDING = 5
+    RELEASE = 6
+
+
+class GraspType(enum.IntEnum):
+    NONE = 0
+    POWER = 1  # five-finger: all five PSF channels
+    TRIPOD = 2  # tripod pinch: index, middle, thumb IP
+
+
+class HandCommand(enum.IntEnum):
+    """What the host sends the grasp layer once per tick (``psf_hand_command_t``)."""
+
+    NONE = 0
+    GRASP_POWER = 1
+    GRASP_TRIPOD = 2
+    LIFTED = 3  # the host confirms that the arm has lifted
+    RELEASE = 4
+    STOP = 5
+
+
+class HandEvent(enum.IntEnum):
+    """Hand events (``psf_hand_event_t``), reported as (tick, event, arg); arg -1 unless stated."""
+
+    GRASP_STARTED = 1  # OPPOSE entered; arg = GraspType
+    OPPOSED = 2  # CMC at its target for the dwell: CLOSE entered, START sent
+    ALL_CONTACT = 3  # every remaining grasp channel touched: LOAD
+    READY = 4  # every remaining grasp channel in HOLD or HALTED_SOFT: lift raised
+    LIFT_CONFIRMED = 5  # LIFTED in READY: HOLDING
+    DROPPED = 6  # SUPPORT_LOST on drop_count channels while HOLDING: RELEASE
+    RELEASED = 7  # RELEASE done: IDLE
+    STOPPED = 8  # STOP command: IDLE
+    CHANNEL_LOST = 9  # arg = channel (FAULT or HALTED_UNSTABLE)
+    ABORTED = 10  # thumb lost or too few channels left before the lift: RELEASE
+    OPPOSE_TIMEOUT = 11
+    CLOSE_TIMEOUT = 12
+    LOAD_TIMEOUT = 13
+    RELEASE_TIMEOUT = 14
+    REJECTED = 15  # arg = the HandCommand that is not valid in this phase (ignored)
+
+
+MAX_HAND_EVENTS = 16  # per tick (at most 9 reachable: a command, OPPOSED, 5 x CHANNEL_LOST, ABORTED, ...)
 
 
 def per_channel_tables(tables: FingerTables | Sequence[FingerTables] | None,
@@ -52,6 +153,64 @@ def per_channel_tables(tables: FingerTables | Sequence[FingerTables] | None,
     return tabs
 
 
+# CMC encoder: the 12 CPR motor encoder through the 603:1 worm (paper Section II-B) = 20.1 counts/deg
+CMC_COUNTS_PER_DEG = DEFAULT_HAND.motor.encoder_cpr * DEFAULT_HAND.thumb.cmc_worm_ratio / 360.0
+
+
+@dataclass(frozen=True)
+class GraspTypeConfig:
+    """One grasp type: its thumb CMC opposition target [encoder counts], its channels and the fewest
+    channels it goes on with after losing some (before the lift)."""
+
+    cmc_target: int
+    channels: Tuple[int, ...]
+    min_channels: int
+
+    @property
+    def mask(self) -> int:
+        """Bit i set: channel i takes part (the C config's ``channels``)."""
+        return sum(1 << i for i in set(self.channels))
+
+
+@dataclass(frozen=True)
+class GraspConfig:
+    """Grasp-layer constants (counts, ticks); ``psf_grasp_config_default`` holds the same defaults.
+
+    Ours: the opposition targets are 90 deg (power: the thumb across the palm, against the four fingers)
+    and 70 deg (tripod: the pad toward the index and middle pads) of the 0-100 deg CMC range, as counts of
+    its encoder; they are configuration, to be set from the opposed thumb's joint-space search (issue 9
+    item 2). Tolerance 20 counts = 1 deg. Timeouts: OPPOSE 3000 ticks (the full 100 deg at the worm's
+    1.2 rad/s takes 1.45 s), CLOSE 3000 (a free finger closes in 1.3 s, Table I; the first finger waits
+    for the last), LOAD 5000 (a soft object gives 20 N in ~20 mm of tendon before it reads soft),
+    RELEASE 3000 (opening from full closure and the CMC's way back run in parallel, ~1.5 s).
+    """
+
+    power: GraspTypeConfig = GraspTypeConfig(int(round(90 * CMC_COUNTS_PER_DEG)), (0, 1, 2, 3, 4), 3)
+    tripod: GraspTypeConfig = GraspTypeConfig(int(round(70 * CMC_COUNTS_PER_DEG)), (0, 1, 4), 2)
+    cmc_open_target: int = 0
+    cmc_tolerance: int = 20
+    cmc_dwell: int = 20
+    oppose_timeout: int = 3000
+    close_timeout: int = 3000
+    load_timeout: int = 5000
+    release_timeout: int = 3000
+    drop_count: int = 2  # channels whose support must be lost: one alone is that finger's slip
+
+    def __post_init__(self) -> None:
+        for t in (self.power, self.tripod):
+            if not t.channels or any(not 0 <= c < N for c in t.channels) or THUMB_IP not in t.channels:
+                raise ValueError("a grasp type's channels are PSF channels and include the thumb IP")
+            if not 1 <= t.min_channels <= len(set(t.channels)):
+                raise ValueError("min_channels must be in [1, number of the grasp's channels]")
+        if min(self.cmc_tolerance, self.drop_count) < 0 or min(
+                self.cmc_dwell, self.oppose_timeout, self.close_timeout, self.load_timeout,
+                self.release_timeout, self.drop_count) < 1:
+            raise ValueError("dwell, timeouts and drop_count must be >= 1, the tolerance >= 0")
+
+    def of(self, grasp: GraspType) -> GraspTypeConfig:
+        return self.power if grasp == GraspType.POWER else self.tripod
+
+
 @dataclass
 class HandOutput:
     fingers: List[TickOutput]
@@ -60,12 +219,28 @@ class HandOutput:
     events: List[Tuple[int, int, Event]] = field(default_factory=list)  # (channel, tick, event)
 
 
+@dataclass
+class GraspOutput:
+    """One tick of the grasp layer."""
+
+    hand: HandOutput  # the per-finger layer's output (duties, states, pauses, CMC duty, finger events)
+    commands: List[Command]  # the per-finger commands issued this tick
+    phase: Phase  # after the tick
+    grasp: GraspType
+    lift: bool  # READY or HOLDING: the host lifts (then confirms with LIFTED)
+    cmc_target: int  # counts the CMC loop drove to this tick
+    cmc_enable: bool
+    hand_events: List[Tuple[int, HandEvent, int]] = field(default_factory=list)  # (tick, event, arg)
+
+
 class HandCoordinator:
-    """``step(codes, counts, tick, commands, cmc_counts, cmc_target, cmc_enable)`` once per 1 ms tick."""
+    """``step(codes, counts, tick, commands, cmc_counts, cmc_target, cmc_enable)`` once per 1 ms tick (the
+    host commands each finger), or ``grasp_step(codes, counts, tick, cmc_counts, command)`` (the grasp
+    layer commands them); use one or the other for a run."""
 
     def __init__(self, tables: FingerTables | Sequence[FingerTables] | None, calibrations: Sequence[Tuple[float, float]],
                  metres_per_count: float, thresholds: Thresholds = Thresholds(), cmc_gain: float = 0.01,
-                 cmc_max_duty: float = 1.0) -> None:
+                 cmc_max_duty: float = 1.0, grasp: GraspConfig = GraspConfig()) -> None:
         tabs = per_channel_tables(tables, calibrations)
         self.fingers = [FingerStateMachine(tabs[i], calibrations[i][0], calibrations[i][1], metres_per_count,
                                            thresholds) for i in range(N)]
@@ -75,7 +250,17 @@ class HandCoordinator:
         self.contacted = [False] * N
         self.first = -1
         self.released = False
+        self.grasp_cfg = grasp
+        self.phase = Phase.IDLE
+        self.grasp = GraspType.NONE
+        self.phase_tick = 0
+        self.dwell = 0
+        self.lost = [False] * N
+        self.touched = [False] * N
+        self.support_lost = [False] * N
+        self.pending = [Command.NONE] * N
 
+    # ------------------------------------------------------------------ per-finger layer
     def pause_for(self, i: int) -> bool:
         return self.first >= 0 and not self.released and i == self.first
 
@@ -112,3 +297,195 @@ class HandCoordinator:
         elif self.first >= 0 and not self.released and (
                 not self.active[self.first] or all(c for a, c in zip(self.active, self.contacted) if a)):
             self.released = True
+
+    def estimates_all(self) -> List[Estimates]:
+        """A copy of every channel's estimates (channel order)."""
+        return [copy.copy(f.est) for f in self.fingers]
+
+    # ------------------------------------------------------------------ grasp layer
+    @property
+    def lift(self) -> bool:
+        return self.phase in (Phase.READY, Phase.HOLDING)
+
+    def _enter(self, phase: Phase, tick: int) -> None:
+        self.phase = phase
+        self.phase_tick = tick
+        if phase == Phase.IDLE:
+            self.grasp = GraspType.NONE
+
+    def _begin_release(self, tick: int) -> List[Command]:
+        self._enter(Phase.RELEASE, tick)
+        return [Command.OPEN] * N
+
+    def _channels(self) -> Tuple[int, ...]:
+        return tuple(sorted(set(self.grasp_cfg.of(self.grasp).channels)))
+
+    def grasp_step(self, codes: Sequence[int], counts: Sequence[int], tick: int, cmc_counts: int,
+                   command: HandCommand = HandCommand.NONE) -> GraspOutput:
+        """One 1 ms tick of the grasp layer: raw ADC codes (5,), SEA encoder counts (5,), the CMC encoder
+        count and the host's command; the rules of the module docstring, in their order."""
+        g = self.grasp_cfg
+        ev: List[Tuple[int, HandEvent, int]] = []
+        cmds = self.pending
+        self.pending = [Command.NONE] * N
+        command = HandCommand(command)
+        # 1. the host's command
+        if command == HandCommand.STOP:
+            self._enter(Phase.IDLE, tick)
+            cmds = [Command.STOP] * N
+            ev.append((tick, HandEvent.STOPPED, -1))
+        elif command == HandCommand.RELEASE:
+            if self.phase != Phase.RELEASE:
+                cmds = self._begin_release(tick)
+        elif command in (HandCommand.GRASP_POWER, HandCommand.GRASP_TRIPOD):
+            if self.phase == Phase.IDLE:
+                self.grasp = GraspType.POWER if command == HandCommand.GRASP_POWER else GraspType.TRIPOD
+                self._enter(Phase.OPPOSE, tick)
+                self.dwell = 0
+                self.lost = [False] * N
+                self.touched = [False] * N
+                self.support_lost = [False] * N
+                ev.append((tick, HandEvent.GRASP_STARTED, int(self.grasp)))
+            else:
+                ev.append((tick, HandEvent.REJECTED, int(command)))
+        elif command == HandCommand.LIFTED:
+            if self.phase == Phase.READY:
+                self._enter(Phase.HOLDING, tick)
+                self.support_lost = [False] * N
+                ev.append((tick, HandEvent.LIFT_CONFIRMED, -1))
+            else:
+                ev.append((tick, HandEvent.REJECTED, int(command)))
+        # 2. thumb opposition, on this tick's CMC encoder
+        if self.phase == Phase.OPPOSE:
+            tc = g.of(self.grasp)
+            self.dwell = self.dwell + 1 if abs(int(cmc_counts) - tc.cmc_target) <= g.cmc_tolerance else 0
+            if self.dwell >= g.cmc_dwell:
+                self._enter(Phase.CLOSE, tick)
+                chans = self._channels()
+                cmds = [Command.START if i in chans else Command.STOP for i in range(N)]
+                ev.append((tick, HandEvent.OPPOSED, -1))
+            elif tick - self.phase_tick >= g.oppose_timeout:
+                ev.append((tick, HandEvent.OPPOSE_TIMEOUT, -1))
+                cmds = self._begin_release(tick)
+        # 3. the fingers and the CMC loop
+        if self.phase == Phase.IDLE:
+            target, enable = g.cmc_open_target, False
+        elif self.phase == Phase.RELEASE:
+            target, enable = g.cmc_open_target, True
+        else:
+            target, enable = g.of(self.grasp).cmc_target, True
+        out = self.step(codes, counts, tick, cmds, cmc_counts, target, enable)
+        # 4. the fingers' outputs
+        self._after_fingers(out, tick, int(cmc_counts), ev)
+        return GraspOutput(out, list(cmds), self.phase, self.grasp, self.lift, target, enable, ev)
+
+    def _after_fingers(self, out: HandOutput, tick: int, cmc_counts: int,
+                       ev: List[Tuple[int, HandEvent, int]]) -> None:
+        g = self.grasp_cfg
+        states = [o.state for o in out.fingers]
+        if self.phase in (Phase.CLOSE, Phase.LOAD, Phase.READY, Phase.HOLDING):
+            chans = self._channels()
+            for i in chans:
+                if not self.lost[i] and states[i] in LOST_STATES:
+                    self.lost[i] = True
+                    ev.append((tick, HandEvent.CHANNEL_LOST, i))
+            remaining = sum(1 for i in chans if not self.lost[i])
+            if self.phase != Phase.HOLDING and (self.lost[THUMB_IP] or remaining < g.of(self.grasp).min_channels):
+                ev.append((tick, HandEvent.ABORTED, -1))
+                self.pending = self._begin_release(tick)
+                return
+            if self.phase == Phase.CLOSE:
+                for i in chans:
+                    if any(e in CONTACTS for _, e in out.fingers[i].events):
+                        self.touched[i] = True
+                if all(self.touched[i] or self.lost[i] for i in chans):
+                    self._enter(Phase.LOAD, tick)
+                    ev.append((tick, HandEvent.ALL_CONTACT, -1))
+                elif tick - self.phase_tick >= g.close_timeout:
+                    ev.append((tick, HandEvent.CLOSE_TIMEOUT, -1))
+                    self.pending = self._begin_release(tick)
+                    return
+            if self.phase == Phase.LOAD:
+                if all(self.lost[i] or states[i] in LOADED_STATES for i in chans):
+                    self._enter(Phase.READY, tick)
+                    ev.append((tick, HandEvent.READY, -1))
+                elif tick - self.phase_tick >= g.load_timeout:
+                    ev.append((tick, HandEvent.LOAD_TIMEOUT, -1))
+                    self.pending = self._begin_release(tick)
+            elif self.phase == Phase.HOLDING:
+                for i in chans:
+                    if not self.lost[i] and any(e == Event.SUPPORT_LOST for _, e in out.fingers[i].events):
+                        self.support_lost[i] = True
+                if sum(self.support_lost[i] for i in chans) >= max(1, min(g.drop_count, remaining)):
+                    ev.append((tick, HandEvent.DROPPED, -1))
+                    self.pending = self._begin_release(tick)
+        elif self.phase == Phase.RELEASE:
+            if all(s in (State.IDLE, State.FAULT) for s in states) and \
+                    abs(cmc_counts - g.cmc_open_target) <= g.cmc_tolerance:
+                self._enter(Phase.IDLE, tick)
+                ev.append((tick, HandEvent.RELEASED, -1))
+            elif tick - self.phase_tick >= g.release_timeout:
+                ev.append((tick, HandEvent.RELEASE_TIMEOUT, -1))
+                self.pending = [Command.STOP] * N
+                self._enter(Phase.IDLE, tick)
+
+
+# ---------------------------------------------------------------------- recorded hand streams
+@dataclass
+class GraspLog:
+    """What a grasp-layer run gave, per tick (T ticks): the comparison record of the parity tests."""
+
+    hand_events: List[Tuple[int, int, int]]  # (tick, HandEvent, arg), in order
+    finger_events: List[Tuple[int, int, int]]  # (channel, tick, Event), in order
+    phase: np.ndarray  # (T,) int
+    lift: np.ndarray  # (T,) bool
+    states: np.ndarray  # (T, 5) int
+    pause: np.ndarray  # (T, 5) bool
+    commands: np.ndarray  # (T, 5) int: the per-finger commands the layer issued
+    duty: np.ndarray  # (T, 5) float32
+    cmc_duty: np.ndarray  # (T,) float32
+    est_ticks: np.ndarray  # (K,) the ticks at which the estimates were taken: those with a finger event, and the last
+    estimates: np.ndarray  # (K, 5, len(Estimates fields)) float32, after those ticks
+
+
+def load_grasp_trace(path) -> Dict[str, np.ndarray]:
+    """A recorded hand trace (npz): ``codes`` (T, 5), ``counts`` (T, 5), ``cmc_counts`` (T,), ``command``
+    (T,) HandCommand values, optional ``ticks`` (T,) (default 0..T-1)."""
+    with np.load(path) as z:
+        d = {k: np.asarray(z[k]) for k in ("codes", "counts", "cmc_counts", "command")}
+        d["ticks"] = np.asarray(z["ticks"]) if "ticks" in z.files else np.arange(d["codes"].shape[0])
+    return d
+
+
+def replay_grasp(hand: Any, codes: np.ndarray, counts: np.ndarray, cmc_counts: np.ndarray, command: np.ndarray,
+                 ticks: Optional[np.ndarray] = None) -> GraspLog:
+    """Replay a hand stream (codes and counts (T, 5), cmc_counts and command (T,)) through ``hand``'s
+    ``grasp_step``: a :class:`HandCoordinator` or the firmware's ``FirmwareHandCoordinator``."""
+    T = int(codes.shape[0])
+    ticks = np.arange(T) if ticks is None else ticks
+    hev: List[Tuple[int, int, int]] = []
+    fev: List[Tuple[int, int, int]] = []
+    phase = np.zeros(T, dtype=np.int64)
+    lift = np.zeros(T, dtype=bool)
+    states = np.zeros((T, N), dtype=np.int64)
+    pause = np.zeros((T, N), dtype=bool)
+    cmds = np.zeros((T, N), dtype=np.int64)
+    duty = np.zeros((T, N), dtype=np.float32)
+    cmc_duty = np.zeros(T, dtype=np.float32)
+    est_ticks: List[int] = []
+    est: List[np.ndarray] = []
+    for k in range(T):
+        o = hand.grasp_step(codes[k], counts[k], int(ticks[k]), int(cmc_counts[k]), HandCommand(int(command[k])))
+        hev.extend((int(t), int(e), int(a)) for t, e, a in o.hand_events)
+        fev.extend((int(c), int(t), int(e)) for c, t, e in o.hand.events)
+        phase[k], lift[k] = int(o.phase), o.lift
+        states[k] = [int(f.state) for f in o.hand.fingers]
+        pause[k] = o.hand.pause
+        cmds[k] = [int(c) for c in o.commands]
+        duty[k] = [f.duty for f in o.hand.fingers]
+        cmc_duty[k] = o.hand.cmc_duty
+        if o.hand.events or k == T - 1:
+            est_ticks.append(int(ticks[k]))
+            est.append(np.array([[getattr(e, f) for f in EST_FIELDS] for e in hand.estimates_all()], dtype=np.float32))
+    return GraspLog(hev, fev, phase, lift, states, pause, cmds, duty, cmc_duty, np.array(est_ticks, dtype=np.int64),
+                    np.array(est, dtype=np.float32).reshape(len(est), N, len(EST_FIELDS)))

@@ -224,6 +224,110 @@ typedef struct {
     float cmc_duty;
 } psf_hand_out_t;
 
+/* Grasp layer types: numbering of the Python IntEnums Phase, GraspType, HandCommand, HandEvent. */
+#define PSF_MAX_HAND_EVENTS 16 /* hand events in one tick (at most 9 are reachable) */
+#define PSF_THUMB_IP 4         /* channel of the thumb IP: the opposing digit of both grasp types */
+
+typedef enum {
+    PSF_PHASE_IDLE = 0,
+    PSF_PHASE_OPPOSE = 1,
+    PSF_PHASE_CLOSE = 2,
+    PSF_PHASE_LOAD = 3,
+    PSF_PHASE_READY = 4,
+    PSF_PHASE_HOLDING = 5,
+    PSF_PHASE_RELEASE = 6
+} psf_phase_t;
+
+typedef enum { PSF_GRASP_NONE = 0, PSF_GRASP_POWER = 1, PSF_GRASP_TRIPOD = 2 } psf_grasp_type_t;
+
+typedef enum {
+    PSF_HCMD_NONE = 0,
+    PSF_HCMD_GRASP_POWER = 1,
+    PSF_HCMD_GRASP_TRIPOD = 2,
+    PSF_HCMD_LIFTED = 3,
+    PSF_HCMD_RELEASE = 4,
+    PSF_HCMD_STOP = 5
+} psf_hand_command_t;
+
+typedef enum {
+    PSF_HEV_NONE = 0,
+    PSF_HEV_GRASP_STARTED = 1, /* arg: the grasp type */
+    PSF_HEV_OPPOSED = 2,
+    PSF_HEV_ALL_CONTACT = 3,
+    PSF_HEV_READY = 4,
+    PSF_HEV_LIFT_CONFIRMED = 5,
+    PSF_HEV_DROPPED = 6,
+    PSF_HEV_RELEASED = 7,
+    PSF_HEV_STOPPED = 8,
+    PSF_HEV_CHANNEL_LOST = 9, /* arg: the channel */
+    PSF_HEV_ABORTED = 10,
+    PSF_HEV_OPPOSE_TIMEOUT = 11,
+    PSF_HEV_CLOSE_TIMEOUT = 12,
+    PSF_HEV_LOAD_TIMEOUT = 13,
+    PSF_HEV_RELEASE_TIMEOUT = 14,
+    PSF_HEV_REJECTED = 15 /* arg: the rejected command */
+} psf_hand_event_t;
+
+typedef struct {
+    int32_t cmc_target;   /* thumb CMC opposition target [encoder counts] */
+    uint32_t channels;    /* bit i: channel i takes part (must include PSF_THUMB_IP) */
+    int32_t min_channels; /* fewest channels the grasp goes on with before the lift */
+} psf_grasp_type_config_t;
+
+typedef struct {
+    psf_grasp_type_config_t type[2]; /* [0] power, [1] tripod */
+    int32_t cmc_open_target;         /* counts */
+    int32_t cmc_tolerance;           /* counts */
+    int32_t cmc_dwell;               /* ticks */
+    int32_t oppose_timeout;          /* ticks */
+    int32_t close_timeout;
+    int32_t load_timeout;
+    int32_t release_timeout;
+    int32_t drop_count; /* channels whose SUPPORT_LOST means the object dropped */
+} psf_grasp_config_t;
+
+/* GraspConfig's defaults (policies/coordinator.py): power 90 deg, tripod 70 deg at 20.1 counts/deg. */
+#define PSF_GRASP_CONFIG_DEFAULTS                                                                            \
+    {{{1809, 0x1Fu, 3}, {1407, 0x13u, 2}}, 0, 20, 20, 3000, 3000, 5000, 3000, 2}
+
+typedef struct {
+    psf_grasp_config_t cfg;
+    psf_phase_t phase;
+    psf_grasp_type_t type;
+    int32_t phase_tick;
+    int32_t dwell;
+    bool lost[PSF_N_FINGERS];
+    bool touched[PSF_N_FINGERS];
+    bool support_lost[PSF_N_FINGERS];
+    psf_command_t pending[PSF_N_FINGERS]; /* commands a transition left for the next tick */
+} psf_grasp_t;
+
+typedef struct {
+    int32_t tick;
+    int32_t code[PSF_N_FINGERS];
+    int32_t counts[PSF_N_FINGERS];
+    int32_t cmc_counts;
+    psf_hand_command_t command;
+} psf_grasp_in_t;
+
+typedef struct {
+    int32_t tick;
+    psf_hand_event_t event;
+    int32_t arg; /* -1 unless the event says */
+} psf_hand_evrec_t;
+
+typedef struct {
+    psf_hand_out_t hand;                   /* the per-finger layer's output */
+    psf_command_t command[PSF_N_FINGERS]; /* the per-finger commands issued this tick */
+    psf_phase_t phase;                     /* after the tick */
+    psf_grasp_type_t type;
+    bool lift; /* READY or HOLDING: the host lifts, then sends LIFTED */
+    int32_t cmc_target;
+    bool cmc_enable;
+    uint32_t n_events;
+    psf_hand_evrec_t events[PSF_MAX_HAND_EVENTS];
+} psf_grasp_out_t;
+
 typedef struct {
     psf_finger_t finger[PSF_N_FINGERS];
     bool active[PSF_N_FINGERS];
@@ -232,12 +336,20 @@ typedef struct {
     bool released; /* every active finger has reported its contact: the first one resumed */
     float cmc_gain;
     float cmc_max_duty;
+    psf_grasp_t grasp; /* the grasp layer (psf_hand_grasp_step); IDLE after psf_hand_init */
 } psf_hand_t;
 
 int psf_hand_init(psf_hand_t *h, const psf_hand_config_t *cfg);
 void psf_hand_step(psf_hand_t *h, const psf_hand_in_t *in, psf_hand_out_t *out);
 /* The pause input the coordinator gives channel i on the next tick. */
 bool psf_hand_pause_for(const psf_hand_t *h, int32_t i);
+
+/* ---- grasp layer: policies/coordinator.py HandCoordinator.grasp_step (rules in its module docstring) ----
+ * psf_hand_init installs psf_grasp_config_default; psf_hand_set_grasp_config replaces it (0, or -1 when
+ * the config is invalid: it is then left as it was) and puts the layer back to IDLE. One tick: */
+void psf_grasp_config_default(psf_grasp_config_t *g);
+int psf_hand_set_grasp_config(psf_hand_t *h, const psf_grasp_config_t *g);
+void psf_hand_grasp_step(psf_hand_t *h, const psf_grasp_in_t *in, psf_grasp_out_t *out);
 
 /* ---- generated tables (psf_tables.c) ---- */
 /* The middle finger's set: the one-finger default. */

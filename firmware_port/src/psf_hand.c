@@ -1,6 +1,25 @@
-/* Hand level: five PSF channels (index, middle, ring, little, thumb IP), the thumb CMC rotation and the
- * contact-pause coordinator; a port of policies/coordinator.py (HandCoordinator), same order of steps. */
+/* Hand level: five PSF channels (index, middle, ring, little, thumb IP), the thumb CMC rotation, the
+ * contact-pause coordinator (psf_hand_step) and the grasp layer on top of it (psf_hand_grasp_step:
+ * opposition, close, load, ready/lift, holding, release); a port of policies/coordinator.py
+ * (HandCoordinator.step and .grasp_step), same order of steps. The rules are in that module's docstring. */
 #include "psf_fw.h"
+
+static const psf_grasp_config_t GRASP_DEFAULTS = PSF_GRASP_CONFIG_DEFAULTS;
+
+static void grasp_reset(psf_grasp_t *g)
+{
+    int32_t i;
+    g->phase = PSF_PHASE_IDLE;
+    g->type = PSF_GRASP_NONE;
+    g->phase_tick = 0;
+    g->dwell = 0;
+    for (i = 0; i < PSF_N_FINGERS; ++i) {
+        g->lost[i] = false;
+        g->touched[i] = false;
+        g->support_lost[i] = false;
+        g->pending[i] = PSF_CMD_NONE;
+    }
+}
 
 int psf_hand_init(psf_hand_t *h, const psf_hand_config_t *cfg)
 {
@@ -17,6 +36,8 @@ int psf_hand_init(psf_hand_t *h, const psf_hand_config_t *cfg)
     h->released = false;
     h->cmc_gain = cfg->cmc_gain;
     h->cmc_max_duty = cfg->cmc_max_duty;
+    h->grasp.cfg = GRASP_DEFAULTS;
+    grasp_reset(&h->grasp);
     return 0;
 }
 
@@ -93,4 +114,296 @@ void psf_hand_step(psf_hand_t *h, const psf_hand_in_t *in, psf_hand_out_t *out)
     }
     coordinate(h, out);
     out->cmc_duty = cmc_duty(h, in);
+}
+
+/* ======================================================================== grasp layer */
+void psf_grasp_config_default(psf_grasp_config_t *g)
+{
+    *g = GRASP_DEFAULTS;
+}
+
+static int32_t popcount5(uint32_t m)
+{
+    int32_t i, n = 0;
+    for (i = 0; i < PSF_N_FINGERS; ++i) {
+        n += (int32_t)((m >> (uint32_t)i) & 1u);
+    }
+    return n;
+}
+
+/* GraspConfig.__post_init__'s checks. */
+static bool grasp_config_valid(const psf_grasp_config_t *g)
+{
+    int32_t k;
+    for (k = 0; k < 2; ++k) {
+        const psf_grasp_type_config_t *t = &g->type[k];
+        if (t->channels == 0u || (t->channels & ~0x1Fu) != 0u || (t->channels & (1u << PSF_THUMB_IP)) == 0u) {
+            return false;
+        }
+        if (t->min_channels < 1 || t->min_channels > popcount5(t->channels)) {
+            return false;
+        }
+    }
+    return g->cmc_tolerance >= 0 && g->cmc_dwell >= 1 && g->oppose_timeout >= 1 && g->close_timeout >= 1 &&
+           g->load_timeout >= 1 && g->release_timeout >= 1 && g->drop_count >= 1;
+}
+
+int psf_hand_set_grasp_config(psf_hand_t *h, const psf_grasp_config_t *g)
+{
+    if (!grasp_config_valid(g)) {
+        return -1;
+    }
+    h->grasp.cfg = *g;
+    grasp_reset(&h->grasp);
+    return 0;
+}
+
+static const psf_grasp_type_config_t *grasp_type_cfg(const psf_grasp_t *g)
+{
+    return &g->cfg.type[g->type == PSF_GRASP_POWER ? 0 : 1];
+}
+
+static bool takes_part(const psf_grasp_t *g, int32_t i)
+{
+    return ((grasp_type_cfg(g)->channels >> (uint32_t)i) & 1u) != 0u;
+}
+
+static void hand_event(psf_grasp_out_t *out, int32_t tick, psf_hand_event_t e, int32_t arg)
+{
+    if (out->n_events < (uint32_t)PSF_MAX_HAND_EVENTS) {
+        out->events[out->n_events].tick = tick;
+        out->events[out->n_events].event = e;
+        out->events[out->n_events].arg = arg;
+        out->n_events++;
+    }
+}
+
+static void enter_phase(psf_grasp_t *g, psf_phase_t p, int32_t tick)
+{
+    g->phase = p;
+    g->phase_tick = tick;
+    if (p == PSF_PHASE_IDLE) {
+        g->type = PSF_GRASP_NONE;
+    }
+}
+
+static void set_all(psf_command_t *cmds, psf_command_t c)
+{
+    int32_t i;
+    for (i = 0; i < PSF_N_FINGERS; ++i) {
+        cmds[i] = c;
+    }
+}
+
+/* RELEASE entered: OPEN to all five channels (into cmds: this tick's or the pending ones). */
+static void begin_release(psf_grasp_t *g, int32_t tick, psf_command_t *cmds)
+{
+    enter_phase(g, PSF_PHASE_RELEASE, tick);
+    set_all(cmds, PSF_CMD_OPEN);
+}
+
+static int64_t abs_diff(int32_t a, int32_t b)
+{
+    const int64_t d = (int64_t)a - (int64_t)b;
+    return d < 0 ? -d : d;
+}
+
+static bool elapsed(const psf_grasp_t *g, int32_t tick, int32_t timeout)
+{
+    return (int64_t)tick - (int64_t)g->phase_tick >= (int64_t)timeout;
+}
+
+static bool has_event(const psf_tick_out_t *o, psf_event_t e1, psf_event_t e2)
+{
+    uint32_t k;
+    for (k = 0u; k < o->n_events; ++k) {
+        if (o->events[k].event == e1 || o->events[k].event == e2) {
+            return true;
+        }
+    }
+    return false;
+}
+
+/* Rule 1: the host's command, into this tick's finger commands. */
+static void host_command(psf_grasp_t *g, const psf_grasp_in_t *in, psf_command_t *cmds, psf_grasp_out_t *out)
+{
+    const psf_hand_command_t c = in->command;
+    int32_t i;
+    if (c == PSF_HCMD_STOP) {
+        enter_phase(g, PSF_PHASE_IDLE, in->tick);
+        set_all(cmds, PSF_CMD_STOP);
+        hand_event(out, in->tick, PSF_HEV_STOPPED, -1);
+    } else if (c == PSF_HCMD_RELEASE) {
+        if (g->phase != PSF_PHASE_RELEASE) {
+            begin_release(g, in->tick, cmds);
+        }
+    } else if (c == PSF_HCMD_GRASP_POWER || c == PSF_HCMD_GRASP_TRIPOD) {
+        if (g->phase == PSF_PHASE_IDLE) {
+            g->type = c == PSF_HCMD_GRASP_POWER ? PSF_GRASP_POWER : PSF_GRASP_TRIPOD;
+            enter_phase(g, PSF_PHASE_OPPOSE, in->tick);
+            g->dwell = 0;
+            for (i = 0; i < PSF_N_FINGERS; ++i) {
+                g->lost[i] = false;
+                g->touched[i] = false;
+                g->support_lost[i] = false;
+            }
+            hand_event(out, in->tick, PSF_HEV_GRASP_STARTED, (int32_t)g->type);
+        } else {
+            hand_event(out, in->tick, PSF_HEV_REJECTED, (int32_t)c);
+        }
+    } else if (c == PSF_HCMD_LIFTED) {
+        if (g->phase == PSF_PHASE_READY) {
+            enter_phase(g, PSF_PHASE_HOLDING, in->tick);
+            for (i = 0; i < PSF_N_FINGERS; ++i) {
+                g->support_lost[i] = false;
+            }
+            hand_event(out, in->tick, PSF_HEV_LIFT_CONFIRMED, -1);
+        } else {
+            hand_event(out, in->tick, PSF_HEV_REJECTED, (int32_t)c);
+        }
+    }
+}
+
+/* Rule 2: thumb opposition on this tick's CMC encoder. */
+static void oppose(psf_grasp_t *g, const psf_grasp_in_t *in, psf_command_t *cmds, psf_grasp_out_t *out)
+{
+    int32_t i;
+    if (abs_diff(in->cmc_counts, grasp_type_cfg(g)->cmc_target) <= (int64_t)g->cfg.cmc_tolerance) {
+        g->dwell++;
+    } else {
+        g->dwell = 0;
+    }
+    if (g->dwell >= g->cfg.cmc_dwell) {
+        enter_phase(g, PSF_PHASE_CLOSE, in->tick);
+        for (i = 0; i < PSF_N_FINGERS; ++i) {
+            cmds[i] = takes_part(g, i) ? PSF_CMD_START : PSF_CMD_STOP;
+        }
+        hand_event(out, in->tick, PSF_HEV_OPPOSED, -1);
+    } else if (elapsed(g, in->tick, g->cfg.oppose_timeout)) {
+        hand_event(out, in->tick, PSF_HEV_OPPOSE_TIMEOUT, -1);
+        begin_release(g, in->tick, cmds);
+    }
+}
+
+/* Rule 4: transitions from the fingers' outputs of this tick (commands they need go out next tick). */
+static void after_fingers(psf_grasp_t *g, const psf_grasp_in_t *in, psf_grasp_out_t *out)
+{
+    const int32_t tick = in->tick;
+    const psf_tick_out_t *f = out->hand.finger;
+    int32_t i, remaining = 0, marked = 0, need;
+    bool all;
+    if (g->phase == PSF_PHASE_CLOSE || g->phase == PSF_PHASE_LOAD || g->phase == PSF_PHASE_READY ||
+        g->phase == PSF_PHASE_HOLDING) {
+        for (i = 0; i < PSF_N_FINGERS; ++i) {
+            if (takes_part(g, i) && !g->lost[i] && (f[i].state == PSF_FAULT || f[i].state == PSF_HALTED_UNSTABLE)) {
+                g->lost[i] = true;
+                hand_event(out, tick, PSF_HEV_CHANNEL_LOST, i);
+            }
+        }
+        for (i = 0; i < PSF_N_FINGERS; ++i) {
+            remaining += (takes_part(g, i) && !g->lost[i]) ? 1 : 0;
+        }
+        if (g->phase != PSF_PHASE_HOLDING &&
+            (g->lost[PSF_THUMB_IP] || remaining < grasp_type_cfg(g)->min_channels)) {
+            hand_event(out, tick, PSF_HEV_ABORTED, -1);
+            begin_release(g, tick, g->pending);
+            return;
+        }
+        if (g->phase == PSF_PHASE_CLOSE) {
+            all = true;
+            for (i = 0; i < PSF_N_FINGERS; ++i) {
+                if (takes_part(g, i)) {
+                    if (has_event(&f[i], PSF_EV_PROXIMAL_CONTACT, PSF_EV_DISTAL_CONTACT)) {
+                        g->touched[i] = true;
+                    }
+                    all = all && (g->touched[i] || g->lost[i]);
+                }
+            }
+            if (all) {
+                enter_phase(g, PSF_PHASE_LOAD, tick);
+                hand_event(out, tick, PSF_HEV_ALL_CONTACT, -1);
+            } else if (elapsed(g, tick, g->cfg.close_timeout)) {
+                hand_event(out, tick, PSF_HEV_CLOSE_TIMEOUT, -1);
+                begin_release(g, tick, g->pending);
+                return;
+            }
+        }
+        if (g->phase == PSF_PHASE_LOAD) {
+            all = true;
+            for (i = 0; i < PSF_N_FINGERS; ++i) {
+                if (takes_part(g, i) && !g->lost[i] && f[i].state != PSF_HOLD && f[i].state != PSF_HALTED_SOFT) {
+                    all = false;
+                }
+            }
+            if (all) {
+                enter_phase(g, PSF_PHASE_READY, tick);
+                hand_event(out, tick, PSF_HEV_READY, -1);
+            } else if (elapsed(g, tick, g->cfg.load_timeout)) {
+                hand_event(out, tick, PSF_HEV_LOAD_TIMEOUT, -1);
+                begin_release(g, tick, g->pending);
+            }
+        } else if (g->phase == PSF_PHASE_HOLDING) {
+            for (i = 0; i < PSF_N_FINGERS; ++i) {
+                if (takes_part(g, i) && !g->lost[i] && has_event(&f[i], PSF_EV_SUPPORT_LOST, PSF_EV_SUPPORT_LOST)) {
+                    g->support_lost[i] = true;
+                }
+                marked += (takes_part(g, i) && g->support_lost[i]) ? 1 : 0;
+            }
+            need = g->cfg.drop_count < remaining ? g->cfg.drop_count : remaining;
+            need = need > 1 ? need : 1;
+            if (marked >= need) {
+                hand_event(out, tick, PSF_HEV_DROPPED, -1);
+                begin_release(g, tick, g->pending);
+            }
+        }
+    } else if (g->phase == PSF_PHASE_RELEASE) {
+        all = abs_diff(in->cmc_counts, g->cfg.cmc_open_target) <= (int64_t)g->cfg.cmc_tolerance;
+        for (i = 0; i < PSF_N_FINGERS; ++i) {
+            all = all && (f[i].state == PSF_IDLE || f[i].state == PSF_FAULT);
+        }
+        if (all) {
+            enter_phase(g, PSF_PHASE_IDLE, tick);
+            hand_event(out, tick, PSF_HEV_RELEASED, -1);
+        } else if (elapsed(g, tick, g->cfg.release_timeout)) {
+            hand_event(out, tick, PSF_HEV_RELEASE_TIMEOUT, -1);
+            set_all(g->pending, PSF_CMD_STOP);
+            enter_phase(g, PSF_PHASE_IDLE, tick);
+        }
+    }
+}
+
+void psf_hand_grasp_step(psf_hand_t *h, const psf_grasp_in_t *in, psf_grasp_out_t *out)
+{
+    psf_grasp_t *g = &h->grasp;
+    psf_hand_in_t hin;
+    int32_t i;
+    out->n_events = 0u;
+    for (i = 0; i < PSF_N_FINGERS; ++i) {
+        out->command[i] = g->pending[i];
+        g->pending[i] = PSF_CMD_NONE;
+    }
+    host_command(g, in, out->command, out);
+    if (g->phase == PSF_PHASE_OPPOSE) {
+        oppose(g, in, out->command, out);
+    }
+    hin.tick = in->tick;
+    for (i = 0; i < PSF_N_FINGERS; ++i) {
+        hin.code[i] = in->code[i];
+        hin.counts[i] = in->counts[i];
+        hin.command[i] = out->command[i];
+    }
+    hin.cmc_counts = in->cmc_counts;
+    if (g->phase == PSF_PHASE_IDLE || g->phase == PSF_PHASE_RELEASE) {
+        hin.cmc_target = g->cfg.cmc_open_target;
+    } else {
+        hin.cmc_target = grasp_type_cfg(g)->cmc_target;
+    }
+    hin.cmc_enable = g->phase != PSF_PHASE_IDLE;
+    psf_hand_step(h, &hin, &out->hand);
+    after_fingers(g, in, out);
+    out->phase = g->phase;
+    out->type = g->type;
+    out->lift = g->phase == PSF_PHASE_READY || g->phase == PSF_PHASE_HOLDING;
+    out->cmc_target = hin.cmc_target;
+    out->cmc_enable = hin.cmc_enable;
 }
