@@ -6,9 +6,12 @@ Each variant runs the same duty script (close at full duty, then hold at 0.3: th
 their stops and load) on its own world; the variants are interleaved repeat by repeat so that machine load
 hits them alike, and min and median over the repeats are reported. ``bare`` steps the same world with the
 channel joints' default motors off (as the layers have them) and no torques; ``layer`` is a loop's time
-minus the ``stepSimulation`` time measured inside the same loop (the physics of that moving scene).
+minus the ``stepSimulation`` time measured inside the same loop (the physics of that moving scene);
+``io_only`` makes the compiled bank's pybullet calls alone (one joint read, one write of zero torques): the
+floor any Python-driven layer pays.
 
-    python -m envs._bank.timing [--ticks 1500] [--repeats 7]
+    python -m envs._bank.timing [--ticks 1500] [--repeats 7] (bank_c is hand.urdf with the CMC read as an
+    extra joint, as envs.hand.Hand has it)
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import time
 from typing import Callable, Dict, List
 
 import numpy as np
+import pybullet as pb
 
 from hand_urdf import DEFAULT_HAND
 from hand_urdf.channels import CHANNELS_BY_NAME, PSF_CHANNELS
@@ -61,6 +65,21 @@ def _run(variant: str, ticks: int) -> Dict[str, float]:
             step()
         total = clock() - t0
         stepping = total
+    elif variant == "io_only":
+        # the bank's pybullet calls alone (one joint read, one torque write of zeros): the I/O floor
+        idx = sim.joint_indices(body)
+        joints = [idx[j] for n in PSF_CHANNELS for j in CHANNELS_BY_NAME[n].joints + (CHANNELS_BY_NAME[n].pad_joint,)]
+        sim.free_joints(body, joints)
+        read = joints + [idx["thumb_cmc"]]
+        get, put, cid, zeros = pb.getJointStates, pb.setJointMotorControlArray, sim.client._client, [0.0] * len(joints)
+        t0 = clock()
+        for _ in range(ticks):
+            put(body, joints, pb.TORQUE_CONTROL, forces=zeros, physicsClientId=cid)
+            s0 = clock()
+            step()
+            stepping += clock() - s0
+            get(body, read, physicsClientId=cid)
+        total = clock() - t0
     elif variant == "psf_modules":
         rng = np.random.default_rng(0)
         mods = [PsfModule(sim, body, n.split("_")[0], CHANNELS_BY_NAME[n].params(hand), hand,
@@ -79,6 +98,7 @@ def _run(variant: str, ticks: int) -> Dict[str, float]:
         total = clock() - t0
     else:
         bank = TendonBank.for_hand(sim, body, hand, late, [cal] * 5, np.random.default_rng(0),
+                                   extra_joints=[sim.joint_indices(body)["thumb_cmc"]],
                                    backend="python" if variant == "bank_python" else "c")
         bank.reset()
         actuate, sense = bank.actuate, bank.sense
@@ -96,7 +116,7 @@ def _run(variant: str, ticks: int) -> Dict[str, float]:
 
 def measure(ticks: int = 1500, repeats: int = 7) -> Dict[str, Dict[str, float]]:
     """min and median [us per tick] of total, in-situ stepping and the layer (total - stepping)."""
-    variants = ("bare", "psf_modules", "bank_python", "bank_c")
+    variants = ("bare", "io_only", "psf_modules", "bank_python", "bank_c")
     rows: Dict[str, List[Dict[str, float]]] = {v: [] for v in variants}
     for _ in range(repeats):
         for v in variants:
