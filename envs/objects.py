@@ -24,6 +24,7 @@ grasp: :func:`thumb_cylinder_centre` places the cylinder on its pad at the middl
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import dataclass, fields, replace
@@ -273,23 +274,31 @@ class SoftContact:
         self._fresh = False
 
     def _point_velocity(self, body: int, link: int, point: np.ndarray) -> np.ndarray:
-        c = self.sim.client
+        """World velocity (3,) [m/s] of the point (3,) [m] fixed to ``body``'s ``link``: v + w x r.
+
+        Hot path (every contact, every tick): the cross product in scalars, the same products and
+        differences in the same order as ``np.cross`` (bit-identical), which costs ~30x more on 3-vectors."""
+        cid = self.sim.client._client
         if link == -1:
-            pos = np.asarray(c.getBasePositionAndOrientation(body)[0])
-            lin, ang = (np.asarray(v) for v in c.getBaseVelocity(body))
+            pos = pb.getBasePositionAndOrientation(body, physicsClientId=cid)[0]
+            lin, ang = pb.getBaseVelocity(body, physicsClientId=cid)
         else:
-            st = c.getLinkState(body, link, computeLinkVelocity=1)
-            pos, lin, ang = np.asarray(st[0]), np.asarray(st[6]), np.asarray(st[7])
-        return lin + np.cross(ang, point - pos)
+            st = pb.getLinkState(body, link, computeLinkVelocity=1, physicsClientId=cid)
+            pos, lin, ang = st[0], st[6], st[7]
+        rx, ry, rz = float(point[0]) - pos[0], float(point[1]) - pos[1], float(point[2]) - pos[2]
+        return np.array((lin[0] + (ang[1] * rz - ang[2] * ry), lin[1] + (ang[2] * rx - ang[0] * rz),
+                         lin[2] + (ang[0] * ry - ang[1] * rx)))
 
     def update(self) -> None:
         c = self.sim.client
         mat, law = self.material, self.material.law
         dt = self.sim.dt
         seen = {}
+        closest = functools.partial(pb.getClosestPoints, bodyB=self.body, distance=self.margin,
+                                    physicsClientId=c._client)  # no BulletClient wrapper per call
         for toucher in self.touchers:
             deepest: Dict[int, tuple] = {}
-            for cp in c.getClosestPoints(bodyA=toucher, bodyB=self.body, distance=self.margin):
+            for cp in closest(bodyA=toucher):
                 if cp[3] not in deepest or cp[8] < deepest[cp[3]][8]:
                     deepest[cp[3]] = cp
             for link, cp in deepest.items():
@@ -331,14 +340,15 @@ class SoftContact:
     def apply(self) -> None:
         if not self._fresh:
             self.update()
-        c = self.sim.client
+        cid = self.sim.client._client
         for (toucher, link), cs in self.contacts.items():
             f = cs.normal_force * cs.normal + cs.tangential_force
             pad = self._pads.get((toucher, link))
             target = link if pad is None else pad[0]
-            c.applyExternalForce(toucher, target, f.tolist(), cs.point.tolist(), pb.WORLD_FRAME)
+            pb.applyExternalForce(toucher, target, f.tolist(), cs.point.tolist(), pb.WORLD_FRAME, physicsClientId=cid)
             if self._dynamic:
-                c.applyExternalForce(self.body, -1, (-f).tolist(), cs.point.tolist(), pb.WORLD_FRAME)
+                pb.applyExternalForce(self.body, -1, (-f).tolist(), cs.point.tolist(), pb.WORLD_FRAME,
+                                      physicsClientId=cid)
         self._fresh = False
 
     def normal_forces(self, body: int, links: Iterable[int]) -> float:
