@@ -1,0 +1,112 @@
+"""experiments.impact (Fig. 13b, c): the scoring rule on synthetic reports, and the ``--quick`` run (two
+randomised trials: grasp and lift the rigid 50 mm cylinder, a quiet hold, two hammer taps each, a pull-out)
+against the issue's targets and the physics of a release."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from experiments import impact
+from experiments._common import PAPER
+
+ROOT = Path(__file__).resolve().parents[1]
+RING, LITTLE = impact.ULNAR
+
+
+def _motion(ring: float, little: float) -> np.ndarray:
+    m = np.zeros(5)
+    m[RING], m[LITTLE] = ring, little
+    return m
+
+
+def test_score_counts_the_first_report_in_the_window_against_the_fingers_own_motion():
+    onset = 1000
+    flex = _motion(2.0, 1.5)
+    ok = impact.score_impact([(onset + 12, RING, "FORCED_FLEXION"), (onset + 40, LITTLE, "SUPPORT_LOST")], onset, flex)
+    assert ok["detected"] and ok["right_direction"] and ok["latency_ms"] == 12
+    wrong = impact.score_impact([(onset + 12, RING, "FORCED_EXTENSION")], onset, flex)
+    assert wrong["detected"] and not wrong["right_direction"]
+    # a right report on one ulnar finger does not excuse a contradicting first report on the other
+    mixed = impact.score_impact([(onset + 12, RING, "FORCED_FLEXION"), (onset + 20, LITTLE, "FORCED_EXTENSION")],
+                                onset, flex)
+    assert not mixed["right_direction"]
+    late = impact.score_impact([(onset + impact.DETECT_WINDOW + 1, RING, "FORCED_FLEXION")], onset, flex)
+    assert not late["detected"] and late["latency_ms"] is None
+    before = impact.score_impact([(onset - 1, RING, "FORCED_FLEXION")], onset, flex)
+    assert not before["detected"]
+    ext = impact.score_impact([(onset + 15, LITTLE, "FORCED_EXTENSION")], onset, _motion(0.1, -0.8))
+    assert ext["right_direction"] and ext["fingers"]["little"]["truth"] == "extension"
+    # a finger that did not move (below MOVE_DEG) cannot report the right direction
+    still = impact.score_impact([(onset + 15, RING, "FORCED_FLEXION")], onset, _motion(0.2, 0.0))
+    assert still["detected"] and not still["right_direction"] and not still["ulnar_moved"]
+
+
+def test_draws_are_seeded_and_within_the_documented_hammer_ranges():
+    a = [impact.draw_impact(np.random.default_rng(3)) for _ in range(2)]
+    assert a[0] == a[1]
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        d = impact.draw_impact(rng)
+        assert 10.0 <= d["force_N"] <= 40.0 and 2 <= d["duration_ms"] <= 4
+        assert 0.02 <= d["force_N"] * d["duration_ms"] * 1e-3 <= 0.16
+        assert 36.0 <= d["axial_mm"] <= 48.0 and 0.1 <= d["onset_s"] <= 0.5
+        p = impact.draw_pull(rng)
+        assert 5.0 <= p["rate_N_per_s"] <= 15.0 and abs(p["tilt_deg"]) <= 30.0
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory) -> dict:
+    root = tmp_path_factory.mktemp("impact")
+    env = dict(os.environ, TENDONHAND_CACHE=str(root / "profile_cache"), MPLBACKEND="Agg")
+    proc = subprocess.run([sys.executable, "-m", "experiments.impact", "--quick", "--out", str(root)], cwd=ROOT,
+                          env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    d = root / "impact"
+    for f in ("summary.json", "report.md", "impact.png"):
+        assert (d / f).is_file() and (d / f).stat().st_size > 0, f
+    return json.loads((d / "summary.json").read_text())
+
+
+def test_quick_run_names_itself_and_prints_the_paper_beside(quick):
+    assert quick["experiment"] == "impact" and quick["quick"] is True
+    assert quick["paper"] == PAPER["impact_fig13"]
+    assert quick["impacts"] == sum(len(r.get("impacts", [])) for r in quick["trials_rows"])
+
+
+def test_every_trial_grasps_and_lifts_the_rigid_cylinder(quick):
+    # the rule-based power grasp lifts the rigid 50 mm cylinder 5 cm (the HandGrasp task's 45 mm, 5 mm of slip)
+    assert quick["trials_grasped"] == quick["trials"], [r.get("hand_events_grasp") for r in quick["trials_rows"]]
+    for r in quick["trials_rows"]:
+        assert r["lift_m"] >= 0.045 and all(x == 1 for x in r["estimates_rigid"][:4]), r["seed"]
+
+
+def test_quiet_holding_raises_no_false_alarm(quick):
+    # target <= 1 / min: in the quick run's few seconds of holding that allows none
+    assert quick["quiet_hold_s"] >= 2.5
+    assert quick["quiet_false_alarms"] == 0, [r["quiet"]["events"] for r in quick["trials_rows"]]
+
+
+def test_hammer_taps_move_the_ulnar_fingers_and_are_detected_with_the_right_direction(quick):
+    assert quick["impacts"] >= 3
+    rows = [i for r in quick["trials_rows"] for i in r.get("impacts", [])]
+    assert quick["ulnar_moved_rate"] == 1.0, [(i["phi_deg"], i["motion_deg"]) for i in rows]
+    assert quick["detection_with_right_direction_rate"] >= 0.9, [(i["phi_deg"], i["fingers"]) for i in rows]
+    assert quick["latency_ms"]["max"] <= impact.DETECT_WINDOW
+
+
+def test_the_pull_out_is_released_with_a_sharp_tension_drop_and_detected(quick):
+    rel = [r["release"] for r in quick["trials_rows"] if r.get("release")]
+    assert rel, "no trial reached the pull-out"
+    for x in rel:
+        assert x["released_tick"] is not None and x["force_at_release_N"] < impact.PULL_MAX_N
+        # the object gone, the fingers flex freely and their SEAs relax: far below the holding tension
+        ratios = [v for v in x["tension_after_over_baseline"][:4] if v is not None]
+        assert ratios and max(ratios) < impact.EXPERIMENT_THRESHOLDS.support_lost_fraction, ratios
+        assert x["detected"] and 0 <= x["latency_ms"] <= impact.DETECT_WINDOW, x
