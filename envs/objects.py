@@ -239,7 +239,7 @@ class SoftContact:
         self.touchers: List[int] = []
         c = sim.client
         self._dynamic = c.getDynamicsInfo(body, -1)[0] > 0.0
-        self._stick: Dict[Tuple[int, int], np.ndarray] = {}
+        self._stick: Dict[Tuple[int, int], Tuple[float, float, float]] = {}  # stick-spring stretch [m]
         self.contacts: Dict[Tuple[int, int], ContactState] = {}
         # pad links: (body, pad link) -> (parent link, series table: total approach -> (force, object share))
         self._pads: Dict[Tuple[int, int], Tuple[int, np.ndarray, np.ndarray, np.ndarray]] = {}
@@ -273,11 +273,8 @@ class SoftContact:
         self.contacts.clear()
         self._fresh = False
 
-    def _point_velocity(self, body: int, link: int, point: np.ndarray) -> np.ndarray:
-        """World velocity (3,) [m/s] of the point (3,) [m] fixed to ``body``'s ``link``: v + w x r.
-
-        Hot path (every contact, every tick): the cross product in scalars, the same products and
-        differences in the same order as ``np.cross`` (bit-identical), which costs ~30x more on 3-vectors."""
+    def _point_velocity(self, body: int, link: int, point: Sequence[float]) -> Tuple[float, float, float]:
+        """World velocity [m/s] of the point (3,) [m] fixed to ``body``'s ``link``: v + w x r, as floats."""
         cid = self.sim.client._client
         if link == -1:
             pos = pb.getBasePositionAndOrientation(body, physicsClientId=cid)[0]
@@ -285,14 +282,19 @@ class SoftContact:
         else:
             st = pb.getLinkState(body, link, computeLinkVelocity=1, physicsClientId=cid)
             pos, lin, ang = st[0], st[6], st[7]
-        rx, ry, rz = float(point[0]) - pos[0], float(point[1]) - pos[1], float(point[2]) - pos[2]
-        return np.array((lin[0] + (ang[1] * rz - ang[2] * ry), lin[1] + (ang[2] * rx - ang[0] * rz),
-                         lin[2] + (ang[0] * ry - ang[1] * rx)))
+        rx, ry, rz = point[0] - pos[0], point[1] - pos[1], point[2] - pos[2]
+        return (lin[0] + (ang[1] * rz - ang[2] * ry), lin[1] + (ang[2] * rx - ang[0] * rz),
+                lin[2] + (ang[0] * ry - ang[1] * rx))
 
     def update(self) -> None:
+        """Hot path (every contact, every tick): the 3-vector algebra in Python floats, with numpy's operations
+        and order (elementwise; dot products and norms summed left to right, no fused multiply-add: what
+        numpy computes on 3-vectors), bit-identical to the numpy form and ~5x faster (numpy costs ~1 us per
+        call on a 3-vector; np.cross ~30 us)."""
         c = self.sim.client
         mat, law = self.material, self.material.law
         dt = self.sim.dt
+        k_stick, c_stick, mu, damping = mat.stick_stiffness, mat.stick_damping, mat.friction, mat.damping
         seen = {}
         closest = functools.partial(pb.getClosestPoints, bodyB=self.body, distance=self.margin,
                                     physicsClientId=c._client)  # no BulletClient wrapper per call
@@ -305,32 +307,38 @@ class SoftContact:
                 d = -cp[8]
                 if d <= 0.0:
                     continue
-                n = np.asarray(cp[7], dtype=float)
-                p = 0.5 * (np.asarray(cp[5]) + np.asarray(cp[6]))
-                v = self._point_velocity(toucher, link, p)
+                nx, ny, nz = (float(x) for x in cp[7])
+                a, b = cp[5], cp[6]
+                p = (0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2]))
+                vx, vy, vz = self._point_velocity(toucher, link, p)
                 if self._dynamic:
-                    v = v - self._point_velocity(self.body, cp[4], p)
-                vn = float(v @ n)
+                    ox, oy, oz = self._point_velocity(self.body, cp[4], p)
+                    vx, vy, vz = vx - ox, vy - oy, vz - oz
+                vn = vx * nx + vy * ny + vz * nz
                 ramp = min(1.0, d / self.damping_ramp)
                 pad = self._pads.get((toucher, link))
                 if pad is None:
                     f_el, share = law.force(d), d
                 else:  # pad and object in series: the object takes its share of the approach
                     f_el, share = float(np.interp(d, pad[1], pad[2])), float(np.interp(d, pad[1], pad[3]))
-                fn = max(0.0, f_el - mat.damping * vn * ramp)
-                vt = v - vn * n
+                fn = max(0.0, f_el - damping * vn * ramp)
+                vtx, vty, vtz = vx - vn * nx, vy - vn * ny, vz - vn * nz
                 key = (toucher, link)
-                s = self._stick.get(key, np.zeros(3))
-                s = s - float(s @ n) * n + vt * dt
-                ft = -mat.stick_stiffness * s - mat.stick_damping * vt
-                limit = mat.friction * fn
-                mag = float(np.linalg.norm(ft))
+                sx, sy, sz = self._stick.get(key, (0.0, 0.0, 0.0))
+                sn = sx * nx + sy * ny + sz * nz
+                sx, sy, sz = sx - sn * nx + vtx * dt, sy - sn * ny + vty * dt, sz - sn * nz + vtz * dt
+                fx, fy, fz = -k_stick * sx - c_stick * vtx, -k_stick * sy - c_stick * vty, -k_stick * sz - c_stick * vtz
+                limit = mu * fn
+                mag = math.sqrt(fx * fx + fy * fy + fz * fz)
                 sliding = mag > limit
                 if sliding:
-                    ft = ft * (limit / mag) if mag > 0.0 else ft
-                    s = -ft / mat.stick_stiffness
-                self._stick[key] = s
-                seen[key] = ContactState(share, fn, ft, n, p, sliding)
+                    if mag > 0.0:
+                        r = limit / mag
+                        fx, fy, fz = fx * r, fy * r, fz * r
+                    sx, sy, sz = -fx / k_stick, -fy / k_stick, -fz / k_stick
+                self._stick[key] = (sx, sy, sz)
+                seen[key] = ContactState(share, fn, np.array((fx, fy, fz)), np.array((nx, ny, nz)), np.array(p),
+                                         sliding)
         for key in list(self._stick):
             if key not in seen:
                 del self._stick[key]
@@ -427,18 +435,22 @@ def _cylinder_shapes(sim: BulletSim, radius: float, length: float, mat: Material
 
 
 class CylinderObject(SoftObject):
-    """The bench cylinder, axis along the joint axes (y), held by the fixture (a fixed base)."""
+    """The bench cylinder, axis along the joint axes (y of the finger frame), held by the fixture (a fixed
+    base). ``frame``: the finger frame's orientation in the world (quaternion xyzw; the bench is oriented in
+    the world, gravity stays -z)."""
 
     def __init__(self, sim: BulletSim, centre_uv: Tuple[float, float], mat: Material,
-                 gravity: Tuple[float, float, float], radius: float = CYLINDER_DIAMETER / 2.0,
-                 touchers: Sequence[int] = (), pad_stiffness: Optional[float] = None) -> None:
+                 radius: float = CYLINDER_DIAMETER / 2.0, touchers: Sequence[int] = (),
+                 pad_stiffness: Optional[float] = None, frame: Sequence[float] = (0.0, 0.0, 0.0, 1.0)) -> None:
         c = sim.client
         self.radius = radius
-        # finger frame: x = u, z = -v
-        self.position = (centre_uv[0], 0.0, -centre_uv[1])
+        # finger frame: x = u, z = -v; rotated into the world with the bench
+        local = np.array([centre_uv[0], 0.0, -centre_uv[1]])
+        rot = np.asarray(c.getMatrixFromQuaternion(list(frame))).reshape(3, 3)
+        self.position = tuple(float(v) for v in rot @ local)
         along_y = c.getQuaternionFromEuler((math.pi / 2.0, 0.0, 0.0))
         shape, visual = _cylinder_shapes(sim, radius, CYLINDER_LENGTH, mat, along_y)
-        body = c.createMultiBody(0.0, shape, visual, basePosition=self.position)
+        body = c.createMultiBody(0.0, shape, visual, basePosition=self.position, baseOrientation=list(frame))
         super().__init__(sim, body, mat, touchers, pad_stiffness)
 
 
