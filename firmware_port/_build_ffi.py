@@ -88,6 +88,7 @@ float psf_pip_inverse(const psf_tables_t *tab, float length);
 int psf_hand_init(psf_hand_t *h, const psf_hand_config_t *cfg);
 void psf_hand_step(psf_hand_t *h, const psf_hand_in_t *in, psf_hand_out_t *out);
 bool psf_hand_pause_for(const psf_hand_t *h, int32_t i);
+int psf_hand_set_thresholds(psf_hand_t *h, int32_t channel, const psf_thresholds_t *th);
 void psf_grasp_config_default(psf_grasp_config_t *g);
 int psf_hand_set_grasp_config(psf_hand_t *h, const psf_grasp_config_t *g);
 void psf_hand_grasp_step(psf_hand_t *h, const psf_grasp_in_t *in, psf_grasp_out_t *out);

@@ -15,7 +15,7 @@ from typing import List, Optional, Sequence, Tuple
 import numpy as np
 
 from policies.coordinator import (N, GraspConfig, GraspOutput, GraspType, GraspTypeConfig, HandCommand, HandEvent,
-                                  HandOutput, Phase, per_channel_tables)
+                                  HandOutput, Phase, per_channel_tables, per_channel_thresholds)
 from policies.reference_tables import FingerTables, UniformTable
 from policies.state_machine import Command, Estimates, Event, State, Thresholds, TickOutput
 
@@ -124,11 +124,13 @@ class FirmwareHandCoordinator:
     """The C ``psf_hand_step`` behind :class:`policies.coordinator.HandCoordinator`'s interface."""
 
     def __init__(self, tables: FingerTables | Sequence[FingerTables], calibrations: Sequence[Tuple[float, float]],
-                 metres_per_count: float, thresholds: Thresholds = Thresholds(), cmc_gain: float = 0.01,
-                 cmc_max_duty: float = 1.0, grasp: GraspConfig = GraspConfig()) -> None:
+                 metres_per_count: float, thresholds: Thresholds | Sequence[Thresholds] = Thresholds(),
+                 cmc_gain: float = 0.01, cmc_max_duty: float = 1.0, grasp: GraspConfig = GraspConfig()) -> None:
         tabs = per_channel_tables(tables, calibrations)
+        ths = per_channel_thresholds(thresholds)
         self._tabs = [CTables(t) for t in tabs]
-        self._th = c_thresholds(thresholds)
+        self._ths = [c_thresholds(t) for t in ths]
+        self._th = self._ths[0]
         self._cfg = ffi.new("psf_hand_config_t *")
         for i in range(N):
             self._cfg.tab[i] = self._tabs[i].ptr
@@ -141,7 +143,8 @@ class FirmwareHandCoordinator:
         self._h = ffi.new("psf_hand_t *")
         self._in = ffi.new("psf_hand_in_t *")
         self._out = ffi.new("psf_hand_out_t *")
-        if lib.psf_hand_init(self._h, self._cfg) != 0:
+        if lib.psf_hand_init(self._h, self._cfg) != 0 or any(
+                lib.psf_hand_set_thresholds(self._h, i, self._ths[i]) != 0 for i in range(1, N)):
             raise ValueError("thresholds do not fit the firmware's fixed buffers")
         self._gcfg = c_grasp_config(grasp)
         if lib.psf_hand_set_grasp_config(self._h, self._gcfg) != 0:
@@ -214,7 +217,8 @@ def c_grasp_config(g: GraspConfig):
     """A psf_grasp_config_t with the dataclass's values (channel tuples as bit masks)."""
     c = ffi.new("psf_grasp_config_t *")
     for k, t in enumerate((g.power, g.tripod)):
-        c.type[k].cmc_target, c.type[k].channels, c.type[k].min_channels = int(t.cmc_target), t.mask, int(t.min_channels)
+        c.type[k].cmc_target, c.type[k].channels = int(t.cmc_target), t.mask
+        c.type[k].min_channels = int(t.min_channels)
     for name in ("cmc_open_target", "cmc_tolerance", "cmc_dwell", "oppose_timeout", "close_timeout", "load_timeout",
                  "release_timeout", "drop_count"):
         setattr(c, name, int(getattr(g, name)))

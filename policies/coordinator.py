@@ -153,6 +153,25 @@ def per_channel_tables(tables: FingerTables | Sequence[FingerTables] | None,
     return tabs
 
 
+def per_channel_thresholds(thresholds: Thresholds | Sequence[Thresholds]) -> List[Thresholds]:
+    """One :class:`Thresholds` per PSF channel: a single set serves every channel."""
+    ths = list(thresholds) if isinstance(thresholds, (list, tuple)) else [thresholds] * N
+    if len(ths) != N:
+        raise ValueError(f"the hand has {N} PSF channels")
+    return ths
+
+
+# Per-channel thresholds (issue 9 item 6). One S_rigid for every channel must read the rigid thumb rigid
+# (its largest local slope on its rigid cylinder is 4.22 N/mm), which keeps it at 4.15 N/mm
+# (state_machine.Thresholds); on its own channel a finger can take 4.37 N/mm, in the gap of the
+# re-fitted finger's measured slopes (FingerBench, 8 randomised Table III runs per condition: adaptive
+# rigid 4.44-4.62, adaptive soft12 4.11-4.29 N/mm), so the 12 % infill object reads soft. Measured on
+# the middle finger; index, ring and little are the same design with other lengths.
+FINGER_S_RIGID = 4370.0  # N/m
+HAND_THRESHOLDS: Tuple[Thresholds, ...] = tuple(
+    Thresholds(s_rigid=FINGER_S_RIGID) if c != "thumb_ip" else Thresholds() for c in CHANNELS)
+
+
 # CMC encoder: the 12 CPR motor encoder through the 603:1 worm (paper Section II-B) = 20.1 counts/deg
 CMC_COUNTS_PER_DEG = DEFAULT_HAND.motor.encoder_cpr * DEFAULT_HAND.thumb.cmc_worm_ratio / 360.0
 
@@ -238,12 +257,17 @@ class HandCoordinator:
     host commands each finger), or ``grasp_step(codes, counts, tick, cmc_counts, command)`` (the grasp
     layer commands them); use one or the other for a run."""
 
-    def __init__(self, tables: FingerTables | Sequence[FingerTables] | None, calibrations: Sequence[Tuple[float, float]],
-                 metres_per_count: float, thresholds: Thresholds = Thresholds(), cmc_gain: float = 0.01,
-                 cmc_max_duty: float = 1.0, grasp: GraspConfig = GraspConfig()) -> None:
+    def __init__(self, tables: FingerTables | Sequence[FingerTables] | None,
+                 calibrations: Sequence[Tuple[float, float]], metres_per_count: float,
+                 thresholds: Thresholds | Sequence[Thresholds] = Thresholds(),
+                 cmc_gain: float = 0.01, cmc_max_duty: float = 1.0, grasp: GraspConfig = GraspConfig()) -> None:
+        """``tables``: see :func:`per_channel_tables`; ``calibrations``: (slope [N/code], intercept [N]) per
+        channel; ``thresholds``: one set for all channels or one per channel (e.g. :data:`HAND_THRESHOLDS`);
+        ``cmc_gain``: CMC duty per count of position error; ``grasp``: the grasp layer's constants."""
         tabs = per_channel_tables(tables, calibrations)
+        ths = per_channel_thresholds(thresholds)
         self.fingers = [FingerStateMachine(tabs[i], calibrations[i][0], calibrations[i][1], metres_per_count,
-                                           thresholds) for i in range(N)]
+                                           ths[i]) for i in range(N)]
         self.cmc_gain = F32(cmc_gain)
         self.cmc_max_duty = F32(cmc_max_duty)
         self.active = [False] * N

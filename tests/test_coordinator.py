@@ -16,6 +16,10 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import re
+import shutil
+import subprocess
+from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -23,7 +27,7 @@ import pytest
 
 from firmware_port.fsm import FirmwareHandCoordinator, c_grasp_config, grasp_config_from_c
 from firmware_port._psf import ffi, lib
-from policies.coordinator import (CMC_COUNTS_PER_DEG, N, THUMB_IP, GraspConfig, GraspLog, GraspType,
+from policies.coordinator import (CMC_COUNTS_PER_DEG, HAND_THRESHOLDS, N, THUMB_IP, GraspConfig, GraspLog, GraspType,
                                   GraspTypeConfig, HandCommand, HandCoordinator, HandEvent, Phase,
                                   load_grasp_trace, replay_grasp)
 from policies.reference_tables import channel_tables
@@ -42,7 +46,7 @@ def tabs():
     return tuple(channel_tables())
 
 
-def make(impl: str, grasp: GraspConfig = GraspConfig(), th: Thresholds = Thresholds()):
+def make(impl: str, grasp: GraspConfig = GraspConfig(), th: Thresholds | Sequence[Thresholds] = Thresholds()):
     cls = HandCoordinator if impl == "python" else FirmwareHandCoordinator
     return cls(list(tabs()), [CAL] * N, MPC, th, cmc_gain=0.01, grasp=grasp)
 
@@ -178,7 +182,8 @@ def test_default_grasp_config_is_the_c_default_and_its_targets_are_the_stated_an
     g = GraspConfig()
     assert grasp_config_from_c(c) == g
     assert CMC_COUNTS_PER_DEG == pytest.approx(12 * 603 / 360)  # 12 CPR encoder, 603:1 worm (paper II-B)
-    assert g.power.cmc_target == round(90 * CMC_COUNTS_PER_DEG) and g.tripod.cmc_target == round(70 * CMC_COUNTS_PER_DEG)
+    assert g.power.cmc_target == round(90 * CMC_COUNTS_PER_DEG)
+    assert g.tripod.cmc_target == round(70 * CMC_COUNTS_PER_DEG)
     assert g.power.channels == tuple(range(N)) and g.tripod.channels == (0, 1, THUMB_IP) and THUMB_IP == 4
     assert g.tripod.mask == 0b10011
 
@@ -286,7 +291,8 @@ def test_power_grasp_on_a_rigid_object_opposes_closes_loads_lifts_holds_detects_
         HandEvent.GRASP_STARTED, HandEvent.OPPOSED, HandEvent.ALL_CONTACT, HandEvent.READY, HandEvent.LIFT_CONFIRMED,
         HandEvent.DROPPED, HandEvent.RELEASED]
     ph = r.phases()
-    assert [p for k, p in enumerate(ph) if k == 0 or ph[k - 1] != p] == [Phase.IDLE, Phase.OPPOSE, Phase.CLOSE, Phase.LOAD, Phase.READY,
+    assert [p for k, p in enumerate(ph) if k == 0 or ph[k - 1] != p] == [
+        Phase.IDLE, Phase.OPPOSE, Phase.CLOSE, Phase.LOAD, Phase.READY,
                                        Phase.HOLDING, Phase.RELEASE, Phase.IDLE]
 
 
@@ -448,6 +454,34 @@ def test_commands_out_of_phase_are_rejected_and_stop_switches_everything_off_at_
     assert all(f.state == State.IDLE and f.duty == 0.0 for f in o.hand.fingers) and o.hand.cmc_duty == 0.0
 
 
+# ----------------------------------------------------------------------------- per-channel thresholds
+@pytest.mark.parametrize("impl", IMPLS)
+def test_each_channel_reads_rigid_or_soft_on_its_own_thresholds(impl):
+    # index on a 3.6 N/mm spring: its 80-sample slopes reach 4.40 N/mm with one S_rigid of 4.15 (rigid), stay
+    # at <= 4.16 before the 20 N budget with the fingers' 4.37 (soft); the thumb's steep reference keeps
+    # its slopes at ~7.7 N/mm: rigid unless its own S_rigid is raised above them
+    objs = [Obj(10e-3, 3600.0), Obj(9e-3, RIGID), None, None, Obj(7e-3, RIGID)]
+    kinds = {}
+    thumb_high = tuple(dataclasses.replace(t, s_rigid=9000.0) if i == THUMB_IP else t
+                       for i, t in enumerate(HAND_THRESHOLDS))
+    for name, th in (("one", Thresholds()), ("hand", HAND_THRESHOLDS), ("thumb_high", thumb_high)):
+        r = run(make(impl, th=th), ToyHand(objs), 3500, script({0: HandCommand.GRASP_TRIPOD}))
+        kinds[name] = {i: e for o in r.outs for i, _, e in o.hand.events if e in (Event.RIGID, Event.SOFT)}
+        assert r.tick_of(HandEvent.READY) is not None
+    assert kinds["one"] == {0: Event.RIGID, 1: Event.RIGID, THUMB_IP: Event.RIGID}
+    assert kinds["hand"] == {0: Event.SOFT, 1: Event.RIGID, THUMB_IP: Event.RIGID}
+    assert kinds["thumb_high"] == {0: Event.SOFT, 1: Event.RIGID, THUMB_IP: Event.SOFT}
+    assert [t.s_rigid for t in HAND_THRESHOLDS] == [4370.0] * 4 + [4150.0]
+
+
+def test_per_channel_thresholds_that_do_not_fit_the_buffers_are_refused_by_the_c_port():
+    th = list(HAND_THRESHOLDS)
+    th[3] = Thresholds(window=65)
+    with pytest.raises(ValueError):
+        make("firmware", th=tuple(th))
+    assert lib.psf_hand_set_thresholds(make("firmware")._h, 5, ffi.new("psf_thresholds_t *")) == -1
+
+
 # ----------------------------------------------------------------------------- parity
 def assert_same(a: GraspLog, b: GraspLog) -> None:
     assert a.hand_events == b.hand_events
@@ -556,7 +590,9 @@ def test_random_hand_streams_give_the_same_bits_on_both(seed):
     rng = np.random.default_rng(seed)
     codes, counts, cmc, command = random_stream(rng, int(rng.integers(1500, 3000)))
     g = RANDOM_CONFIGS[seed % 3]
-    th = [Thresholds(), Thresholds(window=2, type_delay=1, slope_window=1, hold_settle=0, dist_persist=1)][seed % 2]
+    th = [Thresholds(), Thresholds(window=2, type_delay=1, slope_window=1, hold_settle=0, dist_persist=1),
+          HAND_THRESHOLDS,
+          tuple(Thresholds(r_prox=0.2 + 0.1 * i, s_rigid=3000.0 + 500 * i) for i in range(N))][seed % 4]
     py = replay_grasp(make("python", g, th), codes, counts, cmc, command)
     fw = replay_grasp(make("firmware", g, th), codes, counts, cmc, command)
     assert_same(py, fw)
@@ -572,3 +608,86 @@ def test_random_streams_reach_most_hand_events_so_the_parity_test_is_not_vacuous
         seen |= {e for _, e, _ in replay_grasp(make("python", g, th), codes, counts, cmc, command).hand_events}
     assert {HandEvent.GRASP_STARTED, HandEvent.OPPOSED, HandEvent.ALL_CONTACT, HandEvent.CHANNEL_LOST,
             HandEvent.ABORTED, HandEvent.REJECTED, HandEvent.STOPPED, HandEvent.RELEASED} <= seen, seen
+
+
+# ----------------------------------------------------------------------------- sanitizers
+FW = Path(__file__).resolve().parents[1] / "firmware_port"
+# a closed-loop random hand on the C core alone: spools and CMC follow the duties, contacts past a per-channel
+# excursion, rare broken-wire codes, random hand commands; short timeouts so that every phase comes round
+GRASP_DRIVER = r"""#include <stdio.h>
+#include <stdlib.h>
+#include "psf_fw.h"
+static uint32_t s = 12345u;
+static uint32_t rnd(void) { s = s * 1664525u + 1013904223u; return s >> 8; }
+int main(void)
+{
+    static psf_hand_t h;
+    static psf_grasp_out_t out;
+    static const psf_thresholds_t TH = PSF_THRESHOLDS_DEFAULTS;
+    psf_hand_config_t cfg;
+    psf_grasp_in_t in;
+    psf_grasp_config_t g;
+    int32_t i, k, r, pos[5] = {0}, cmc = 0;
+    unsigned long evs = 0, phases[7] = {0};
+    for (i = 0; i < 5; ++i) {
+        cfg.tab[i] = psf_tables_channel(i);
+        cfg.cal_slope[i] = 0.066f;
+        cfg.cal_intercept[i] = -1.0f;
+    }
+    cfg.th = &TH; cfg.metres_per_count = 4.5e-6f; cfg.cmc_gain = 0.01f; cfg.cmc_max_duty = 1.0f;
+    if (psf_hand_init(&h, &cfg) != 0) return 1;
+    psf_grasp_config_default(&g);
+    g.oppose_timeout = 300; g.close_timeout = 500; g.load_timeout = 400; g.release_timeout = 300;
+    g.cmc_tolerance = 300; g.cmc_dwell = 3;
+    if (psf_hand_set_grasp_config(&h, &g) != 0) return 2;
+    for (r = 0; r < 40; ++r) {
+        for (k = 0; k < 5000; ++k) {
+            in.tick = r * 5000 + k;
+            for (i = 0; i < 5; ++i) {
+                pos[i] += (int32_t)(out.hand.finger[i].duty * 5.0f) + (int32_t)(rnd() % 3u) - 1;
+                in.counts[i] = pos[i];
+                int32_t over = pos[i] - 2000 - 300 * i; /* contact 9-12 mm on, 0.066 N/code per count */
+                in.code[i] = (rnd() % 20000u == 0u) ? 0 : (int32_t)(50u + (over > 0 ? (uint32_t)over : 0u) + rnd() % 3u);
+            }
+            cmc += (int32_t)(out.hand.cmc_duty * 8.0f) + (int32_t)(rnd() % 3u) - 1;
+            in.cmc_counts = cmc;
+            in.command = (rnd() % 1500u == 0u) ? (psf_hand_command_t)(rnd() % 6u) : PSF_HCMD_NONE;
+            psf_hand_grasp_step(&h, &in, &out);
+            evs += out.n_events;
+            phases[out.phase]++;
+            if (out.n_events > 9u) { printf("too many events %u\n", out.n_events); return 3; }
+        }
+    }
+    printf("events %lu phases", evs);
+    for (i = 0; i < 7; ++i) printf(" %lu", phases[i]);
+    printf("\n");
+    return 0;
+}
+"""
+
+
+def _make_flags(*names: str) -> List[str]:
+    text = (FW / "Makefile").read_text()
+    flags: List[str] = []
+    for n in names:
+        flags += re.search(rf"^{n} := (.*)$", text, re.M).group(1).split()
+    return flags
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+@pytest.mark.parametrize("tool", ["asan", "valgrind"])
+def test_the_grasp_layer_runs_clean_under_the_sanitizers_and_valgrind_through_every_phase(tool, tmp_path):
+    if tool == "valgrind" and shutil.which("valgrind") is None:
+        pytest.skip("valgrind is missing")
+    (tmp_path / "grasp_main.c").write_text(GRASP_DRIVER)
+    flags = _make_flags("WARN", "FP") + ["-Iinclude", "-g"]
+    flags += (["-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"]
+              if tool == "asan" else ["-O2"])
+    exe = tmp_path / "grasp"
+    srcs = [f"src/{n}.c" for n in ("psf_finger", "psf_hand", "psf_tables")] + [str(tmp_path / "grasp_main.c")]
+    subprocess.run(["gcc", *flags, *srcs, "-o", str(exe), "-lm"], cwd=FW, check=True, capture_output=True, timeout=300)
+    cmd = [str(exe)] if tool == "asan" else ["valgrind", "-q", "--error-exitcode=9", str(exe)]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    phases = [int(v) for v in re.search(r"phases((?: \d+){7})", r.stdout).group(1).split()]
+    assert all(v > 0 for v in phases), phases  # ticks spent in each of the seven phases

@@ -343,6 +343,10 @@ int psf_hand_init(psf_hand_t *h, const psf_hand_config_t *cfg);
 void psf_hand_step(psf_hand_t *h, const psf_hand_in_t *in, psf_hand_out_t *out);
 /* The pause input the coordinator gives channel i on the next tick. */
 bool psf_hand_pause_for(const psf_hand_t *h, int32_t i);
+/* Per-channel thresholds (after psf_hand_init, before the first step): channel's finger re-initialised on
+ * th with its tables and calibration; 0, or -1 (unchanged) for a channel outside 0..4 or thresholds that do
+ * not fit the buffers. th must outlive the hand. */
+int psf_hand_set_thresholds(psf_hand_t *h, int32_t channel, const psf_thresholds_t *th);
 
 /* ---- grasp layer: policies/coordinator.py HandCoordinator.grasp_step (rules in its module docstring) ----
  * psf_hand_init installs psf_grasp_config_default; psf_hand_set_grasp_config replaces it (0, or -1 when

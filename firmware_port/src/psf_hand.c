@@ -41,6 +41,16 @@ int psf_hand_init(psf_hand_t *h, const psf_hand_config_t *cfg)
     return 0;
 }
 
+int psf_hand_set_thresholds(psf_hand_t *h, int32_t channel, const psf_thresholds_t *th)
+{
+    psf_finger_t *f;
+    if (channel < 0 || channel >= PSF_N_FINGERS) {
+        return -1;
+    }
+    f = &h->finger[channel];
+    return psf_finger_init(f, f->tab, th, f->cal_a, f->cal_b, f->mpc); /* -1 leaves the finger as it was */
+}
+
 bool psf_hand_pause_for(const psf_hand_t *h, int32_t i)
 {
     return h->first >= 0 && !h->released && i == h->first;
