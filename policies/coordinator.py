@@ -18,14 +18,18 @@ from the others before they arrive. Rule, exactly as the C port (``firmware_port
 
 float32 like the finger model; the CMC duty is ``clip(gain * (f32(target) - f32(counts)), -max, max)``.
 
-**Grasp layer** (``grasp_step``: the paper's hand-level sequence, Section V; DESIGN.md "Policies": thumb
-opposition, contact-pause, loading, lift). It issues the per-finger commands and the CMC target itself
-and calls ``step``; the host sends one :class:`HandCommand` per tick and drives the arm. Phases::
+**Grasp layer** (``grasp_step``: the paper's hand-level sequence; DESIGN.md "Policies": thumb opposition,
+contact-pause, loading, lift). Section III-C: the object is constrained by the thumb's opposition before
+the fingers close (a finger that touches before opposition pushes the object), the first finger to touch
+pauses until all have touched (Fig. 7a), and each finger's rigidity evaluation halts it on a soft object;
+Section V: deformables grasped with all five fingers or a tripod pinch (Fig. 12), then lifted. The layer
+issues the per-finger commands and the CMC target itself and calls ``step``; the host sends one
+:class:`HandCommand` per tick and drives the arm. Phases::
 
     IDLE --GRASP_POWER/GRASP_TRIPOD--> OPPOSE --|cmc - target| <= tol for dwell ticks--> CLOSE
     CLOSE (START to the grasp's channels, STOP to the others; contact-pause) --every one touched--> LOAD
-    LOAD (each finger loads with rigidity evaluation, eqs. (12)-(13) of its own machine: RIGID on to the
-         target tension -> HOLD, SOFT -> HALTED_SOFT) --every one in HOLD or HALTED_SOFT--> READY (lift)
+    LOAD (each finger's own rigidity evaluation, Section III-C: a local slope above S_rigid -> RIGID, on to
+         the target tension -> HOLD; none -> SOFT -> HALTED_SOFT) --every one in HOLD/HALTED_SOFT--> READY
     READY --LIFTED (host: the arm has lifted)--> HOLDING --SUPPORT_LOST on drop_count channels--> DROPPED
     RELEASE (OPEN to all five, CMC to its open target) --all IDLE/FAULT, CMC within tol--> IDLE
     any --STOP--> IDLE (STOP to all, CMC off);  any --RELEASE--> RELEASE
@@ -57,7 +61,8 @@ Rules (same order of evaluation in C, one tick):
 
 The ``lift`` output is true in READY and HOLDING. The CMC position loop runs in every phase but IDLE
 (target: the grasp type's opposition target; in RELEASE the open target). A channel left FAULT after a
-grasp stays FAULT (the machine leaves FAULT only on STOP): the host sends STOP to clear it.
+grasp stays FAULT (the machine leaves FAULT only on STOP): the host sends STOP to clear it. Each channel
+may run on its own :class:`Thresholds` (:data:`HAND_THRESHOLDS`: the fingers' S_rigid above the thumb's).
 """
 
 from __future__ import annotations
