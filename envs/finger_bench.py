@@ -249,7 +249,7 @@ class FingerBenchEnv(gym.Env):
                     else cylinder_centre(digit, hand.pad, self.obj))
             if self.randomise:
                 u, v = u + float(rng.uniform(-1e-3, 1e-3)), v + float(rng.uniform(-1e-3, 1e-3))
-            self.object = CylinderObject(sim, (u, v), self.material, self.gravity, touchers=(body,),
+            self.object = CylinderObject(sim, (u, v), self.material, touchers=(body,),
                                          pad_stiffness=hand.pad.stiffness)
         self.sim = sim
         self.finger_body = body
