@@ -190,7 +190,9 @@ class Arm:
         self.ik_damping = float(ik_damping)
         cid = sim.client._client
         self.client_id = cid
-        flags = pb.URDF_USE_INERTIA_FROM_FILE
+        # implicit cylinders: without the flag PyBullet turns the URDF's primitive cylinders (the arm links)
+        # into convex-hull meshes, which cost AABB and narrow-phase time (HandGrasp runs bit-identical)
+        flags = pb.URDF_USE_INERTIA_FROM_FILE | pb.URDF_USE_IMPLICIT_CYLINDER
         if self_collision:
             flags |= pb.URDF_USE_SELF_COLLISION | pb.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT
         self.body = pb.loadURDF(str(ARM_HAND_URDF), basePosition=list(base_position),
