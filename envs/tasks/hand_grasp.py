@@ -9,7 +9,7 @@ per axis), its yaw random for non-round objects. The hand starts at the *grasp p
 * ``sideways`` (objects at least 70 mm tall): palm vertical, palmar side facing the object, the fingers'
   joint axes vertical, so they wrap around a standing cylinder, cone or sphere; the middle finger's plane at
   mid-height (at least 45 mm above the table so that the little finger clears it);
-* ``top`` (shorter objects): palm horizontal above the object, palmar side down.
+* ``top`` (shorter objects): palm horizontal above the object, palmar side down, thumb side away from the arm.
 
 The object's axis is level with the MCP axes (as on the paper's adaptive bench, where the 50 mm cylinder's
 centre is 0-6 mm from the MCP along the finger and 40-46 mm palmar) and its surface ``approach_gap`` (5 mm)
@@ -99,9 +99,10 @@ def grasp_pose(centre: Sequence[float], size: Sequence[float], palm_x: float, pa
         target = np.array([cx, cy, height])
     else:
         kind = "top"
-        # from above: palmar side down, fingers along -y, thumb side toward the arm (-x)
+        # from above: palmar side down, fingers along -y, thumb side away from the arm (+x); the mirror
+        # pose (fingers +y, thumb toward the arm) is out of the arm's IK reach from REST_POSE (36 mm, 13 deg)
         z_p = np.array([0.0, 0.0, 1.0])
-        y_p = np.array([-1.0, 0.0, 0.0])
+        y_p = np.array([1.0, 0.0, 0.0])
         r = sz / 2.0
         target = np.array([cx, cy, cz])
     x_p = np.cross(y_p, z_p)
