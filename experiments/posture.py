@@ -35,7 +35,7 @@ from tqdm import tqdm  # noqa: E402
 import envs  # noqa: E402,F401  (registers the env ids)
 from hand_urdf.channels import PSF_CHANNELS  # noqa: E402
 from hand_urdf.params import DEFAULT_HAND  # noqa: E402
-from policies.coordinator import GraspConfig, Phase  # noqa: E402
+from policies.coordinator import HAND_THRESHOLDS, GraspConfig, Phase  # noqa: E402
 
 from ._common import PAPER, out_dir, parse_args, write_summary  # noqa: E402
 from ._controllers import RuleBasedHandGrasp  # noqa: E402
@@ -83,7 +83,7 @@ def true_angles(q: np.ndarray) -> np.ndarray:
 def run_trial(job: Tuple[str, int]) -> Dict[str, Any]:
     """One grasp of ``object`` under ``seed``: the nine true and estimated angles once it is formed."""
     name, seed = job
-    ctrl = RuleBasedHandGrasp(grasp="power", grasp_config=GRASP_CONFIG)
+    ctrl = RuleBasedHandGrasp(grasp="power", thresholds=HAND_THRESHOLDS, grasp_config=GRASP_CONFIG)
     env = gym.make("TendonHand/HandGrasp-v0", objects=name, device_controller=ctrl, randomise=True).unwrapped
     try:
         obs, info = env.reset(seed=seed)
@@ -144,8 +144,8 @@ def plot_posture(row: Dict[str, Any], path: Path) -> None:
             ax.plot(1e3 * pts[:, 0], 1e3 * pts[:, 1], color=colour, ls=ls, marker="o", lw=2, label=label)
         ax.set_title(title, fontsize=8)
         ax.set_aspect("equal")
-        ax.set_xlim(-20, 100)
-        ax.set_ylim(-100, 20)
+        ax.set_xlim(-80, 110)
+        ax.set_ylim(-110, 20)
         ax.grid(alpha=0.3)
         ax.set_xlabel("x [mm]")
     axes[0].set_ylabel("y [mm] (flexion down)")

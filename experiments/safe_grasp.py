@@ -6,7 +6,7 @@ mango pudding, tofu; ``objects="fragile"``), each grasped, lifted 5 cm and held 
 by two controllers that differ only in their thresholds:
 
 * ``rigidity``: the paper's algorithm, :class:`experiments._controllers.RuleBasedHandGrasp` with the
-  default :class:`policies.state_machine.Thresholds`: after distal contact each finger loads; a local
+  hand's per-channel :data:`policies.coordinator.HAND_THRESHOLDS`: after distal contact each finger loads; a local
   slope above S_rigid (eq. (13)) within ``rigid_eval_tension`` (20 N of tendon tension above the distal
   contact) reads the object rigid and loading goes on to the 40 N target, otherwise the finger reads it
   soft and halts (HALTED_SOFT), and the hand lifts with what it holds;
@@ -28,6 +28,7 @@ are ground truth read after the episode (evaluation side only).
 from __future__ import annotations
 
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
@@ -42,7 +43,7 @@ from tqdm import tqdm  # noqa: E402
 import envs  # noqa: E402,F401  (registers the env ids)
 from envs.object_library import default_library  # noqa: E402
 from hand_urdf.channels import PSF_CHANNELS  # noqa: E402
-from policies.coordinator import GraspConfig  # noqa: E402
+from policies.coordinator import HAND_THRESHOLDS, GraspConfig  # noqa: E402
 from policies.state_machine import Thresholds  # noqa: E402
 
 from ._common import PAPER, out_dir, parse_args, write_summary  # noqa: E402
@@ -54,13 +55,15 @@ OBJECTS = ("paper_cup", "plastic_cup", "ketchup_bottle", "cream_bun", "mango_pud
 # smaller ones were grasped using a tripod pinch."
 GRASP = {"paper_cup": "power", "plastic_cup": "power", "ketchup_bottle": "power", "cream_bun": "power",
          "mango_pudding": "tripod", "tofu": "tripod"}
-CONTROLLERS: Dict[str, Thresholds] = {
-    "rigidity": Thresholds(),  # halt_on_soft=True, target 40 N: the paper's algorithm
-    "naive": Thresholds(halt_on_soft=False, target_tension=40.0),  # squeeze every finger to 40 N
+# per channel (HAND_THRESHOLDS: the fingers' S_rigid 4.37 N/mm, the thumb IP's 4.15 N/mm)
+CONTROLLERS: Dict[str, Tuple[Thresholds, ...]] = {
+    "rigidity": HAND_THRESHOLDS,  # halt_on_soft=True, target 40 N: the paper's algorithm
+    "naive": tuple(replace(t, halt_on_soft=False, target_tension=40.0) for t in HAND_THRESHOLDS),  # squeeze to 40 N
 }
 TRIALS_FULL = 20
-# quick: one soft object whose damage threshold lies above the force at which rigidity evaluation halts
-# (the ketchup bottle: 15 N per contact) and one below it is not needed for the checks the tests make
+# quick: a soft object whose damage threshold lies above the force at which the rigidity evaluation halts
+# its fingers (the tests' object), and one more
+SOFT_SAFE_OBJECT = "ketchup_bottle"
 QUICK_OBJECTS = ("ketchup_bottle", "paper_cup")
 GRASP_CONFIG = GraspConfig()
 
@@ -144,8 +147,8 @@ def summarise(rows: List[Dict[str, Any]], objects: Sequence[str], quick: bool) -
     naive_most = [n for n in objects if per[n]["naive"]["fracture_rate"] > 0.5]
     s = {
         "experiment": NAME, "quick": quick, "objects": list(objects),
-        "controllers": {"rigidity": "RuleBasedHandGrasp, Thresholds() (halt_on_soft, 40 N target)",
-                        "naive": "RuleBasedHandGrasp, Thresholds(halt_on_soft=False, target_tension=40 N)"},
+        "controllers": {"rigidity": "RuleBasedHandGrasp, HAND_THRESHOLDS (halt_on_soft, 40 N target)",
+                        "naive": "RuleBasedHandGrasp, HAND_THRESHOLDS with halt_on_soft=False, target_tension=40 N"},
         "paper": PAPER["safe_grasp"],
         "rigidity": {"fractures": int(sum(r["fracture"] for r in rig)), "trials": len(rig),
                      "fracture_rate": float(np.mean([r["fracture"] for r in rig])),

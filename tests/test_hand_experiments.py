@@ -1,0 +1,118 @@
+"""The hand-level experiments ``safe_grasp`` (Fig. 12) and ``posture`` (Fig. 11) in ``--quick`` mode.
+
+Each runs once, in a subprocess, into a temporary output folder; the tests read its ``summary.json`` and
+check what the physics and the spec give: the rigidity evaluation halts on a soft object before the force
+that would damage it while the naive 40 N squeeze loads the same object (same seed, same world) harder;
+the estimated posture lies within the hand's joint ranges and its error is what the estimates and the
+true angles give.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from experiments.posture import JOINTS, joint_ranges
+from experiments.safe_grasp import CONTROLLERS, QUICK_OBJECTS, SOFT_SAFE_OBJECT
+from policies.state_machine import Thresholds
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def out_root(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("hand_experiments")
+
+
+@functools.lru_cache(maxsize=None)
+def run_quick(name: str, root: Path) -> dict:
+    env = dict(os.environ, TENDONHAND_CACHE=str(root / "profile_cache"), MPLBACKEND="Agg")
+    proc = subprocess.run([sys.executable, "-m", f"experiments.{name}", "--quick", "--out", str(root)],
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads((root / name / "summary.json").read_text())
+
+
+# ---------------------------------------------------------------------- safe_grasp
+def _trial(s: dict, name: str, controller: str) -> dict:
+    rows = [r for r in s["trials"] if r["object"] == name and r["controller"] == controller]
+    assert len(rows) == 1
+    return rows[0]
+
+
+def test_safe_grasp_quick_writes_its_files_and_fields(out_root):
+    s = run_quick("safe_grasp", out_root)
+    d = out_root / "safe_grasp"
+    for f in ("summary.json", "report.md", "safe_grasp.png"):
+        assert (d / f).is_file() and (d / f).stat().st_size > 0, f
+    assert s["experiment"] == "safe_grasp" and s["quick"] is True
+    assert s["objects"] == list(QUICK_OBJECTS)
+    assert s["paper"]["fractures"] == 0 and s["paper"]["objects_lifted"] == 6
+    for name in QUICK_OBJECTS:
+        for c in CONTROLLERS:
+            st = s["per_object"][name][c]
+            assert st["trials"] == 1
+            assert 0.0 <= st["fracture_rate"] <= 1.0 and 0.0 <= st["lift_success_rate"] <= 1.0
+    for key in ("rigidity_no_fracture", "rigidity_lift_at_least_95pct", "naive_fractures_most_objects"):
+        assert isinstance(s["checks"][key], bool)
+
+
+def test_naive_squeeze_loads_harder_than_rigidity_evaluation_on_the_same_object_and_seed(out_root):
+    """Same seed, same world and hand: the two runs are identical until the rigidity evaluation halts a
+    finger that reads the object soft; the naive controller then squeezes on toward 40 N."""
+    s = run_quick("safe_grasp", out_root)
+    for name in QUICK_OBJECTS:
+        rig, naive = _trial(s, name, "rigidity"), _trial(s, name, "naive")
+        assert rig["seed"] == naive["seed"]
+        soft = [ch for ch, v in rig["rigidity_reading"].items() if v == "soft"]
+        assert soft, (name, rig["rigidity_reading"], rig["hand_events"])
+        assert naive["peak_contact_force_N"] > rig["peak_contact_force_N"], (name, naive, rig)
+        # a finger that reads soft halts within rigid_eval_tension (20 N) of tendon tension above its distal
+        # contact, short of the 40 N the naive controller drives it to
+        th = Thresholds()
+        for ch in soft:
+            i = list(rig["rigidity_reading"]).index(ch)
+            assert rig["peak_tension_N"][i] < th.target_tension, (name, ch, rig["peak_tension_N"])
+
+
+def test_rigidity_evaluation_does_not_fracture_a_soft_object_whose_threshold_is_above_the_halting_force(out_root):
+    s = run_quick("safe_grasp", out_root)
+    rig = _trial(s, SOFT_SAFE_OBJECT, "rigidity")
+    assert any(v == "soft" for v in rig["rigidity_reading"].values()), rig["rigidity_reading"]
+    assert rig["fracture"] is False
+    assert rig["damage_ratio"] < 1.0
+
+
+# ---------------------------------------------------------------------- posture
+def test_posture_quick_writes_its_files_and_fields(out_root):
+    s = run_quick("posture", out_root)
+    d = out_root / "posture"
+    assert s["experiment"] == "posture" and s["quick"] is True
+    for f in ("summary.json", "report.md", *[f"posture_{n}.png" for n in s["objects"]]):
+        assert (d / f).is_file() and (d / f).stat().st_size > 0, f
+    assert s["joints"] == list(JOINTS) and len(JOINTS) == 9
+    for n in s["objects"]:
+        p = s["per_object"][n]
+        assert p["paper_mean_per_joint_error_deg"] in (3.0, 2.1)
+        assert p["grasps_formed"] == p["trials"] >= 1
+
+
+def test_posture_estimates_are_finite_within_the_joint_ranges_and_the_error_is_theirs(out_root):
+    s = run_quick("posture", out_root)
+    lo, hi = np.degrees(joint_ranges()).T
+    tol = 0.5  # deg: the tables' float32 sampling at the range ends
+    for r in s["trials"]:
+        est, true, err = (np.array(r[k], dtype=float) for k in ("estimated_deg", "true_deg", "abs_error_deg"))
+        assert est.shape == true.shape == err.shape == (9,)
+        assert np.all(np.isfinite(est)) and np.all(np.isfinite(err)), r
+        assert np.all(est >= lo - tol) and np.all(est <= hi + tol), (est, lo, hi)
+        assert np.all(true >= lo - tol) and np.all(true <= hi + tol), (true, lo, hi)
+        np.testing.assert_allclose(err, np.abs(est - true), atol=1e-4)
+        assert r["mean_error_deg"] == pytest.approx(float(err.mean()), abs=1e-4)
