@@ -19,8 +19,9 @@ ARM_SIZE := arm-none-eabi-size
 ARM_CFLAGS := -mcpu=cortex-m7 -mthumb -mfpu=fpv5-d16 -mfloat-abi=hard -Os $(WARN) -ffreestanding $(FP) \
               -fno-tree-loop-distribute-patterns -ffunction-sections -fdata-sections -fstack-usage -Iinclude
 # the only symbols the board main may leave open: the board support package's HAL
-HAL_SYMS := psf_hal_calibration psf_hal_cmc_target psf_hal_host_command psf_hal_metres_per_count \
-            psf_hal_read_adc psf_hal_read_encoder psf_hal_report psf_hal_wait_tick psf_hal_write_pwm
+HAL_SYMS := psf_hal_calibration psf_hal_cmc_target psf_hal_hand_command psf_hal_host_command psf_hal_metres_per_count \
+            psf_hal_read_adc psf_hal_read_encoder psf_hal_report psf_hal_report_grasp psf_hal_wait_tick \
+            psf_hal_write_pwm
 
 .PHONY: all host asan target clean
 all: host

@@ -13,9 +13,13 @@ static const psf_thresholds_t THRESHOLDS = PSF_THRESHOLDS_DEFAULTS;
 int main(void)
 {
     static psf_hand_t hand;
-    static psf_hand_out_t out;
+    /* one output record for both modes (the per-finger layer's output is gout.hand): RAM is 8 KB */
+    static psf_grasp_out_t gout;
+    psf_hand_out_t *const out = &gout.hand;
     psf_hand_config_t cfg;
     psf_hand_in_t in;
+    psf_grasp_in_t gin;
+    psf_hand_command_t hcmd = PSF_HCMD_NONE;
     uint32_t ch;
     int32_t target = 0;
 
@@ -34,6 +38,24 @@ int main(void)
     }
     for (;;) {
         in.tick = psf_hal_wait_tick();
+        if (psf_hal_hand_command(&hcmd)) {
+            /* grasp mode: the grasp layer issues the per-finger commands and the CMC target itself
+             * (opposition, contact-pause, loading, lift flag); use one mode for a whole run */
+            gin.tick = in.tick;
+            for (ch = 0u; ch < (uint32_t)PSF_N_FINGERS; ++ch) {
+                gin.code[ch] = psf_hal_read_adc(ch);
+                gin.counts[ch] = psf_hal_read_encoder(ch);
+            }
+            gin.cmc_counts = psf_hal_read_encoder(PSF_HAL_CMC_CHANNEL);
+            gin.command = hcmd;
+            psf_hand_grasp_step(&hand, &gin, &gout);
+            for (ch = 0u; ch < (uint32_t)PSF_N_FINGERS; ++ch) {
+                psf_hal_write_pwm(ch, gout.hand.finger[ch].duty);
+            }
+            psf_hal_write_pwm(PSF_HAL_CMC_CHANNEL, gout.hand.cmc_duty);
+            psf_hal_report_grasp(gin.tick, &gout);
+            continue;
+        }
         for (ch = 0u; ch < (uint32_t)PSF_N_FINGERS; ++ch) {
             in.code[ch] = psf_hal_read_adc(ch);
             in.counts[ch] = psf_hal_read_encoder(ch);
@@ -42,11 +64,11 @@ int main(void)
         in.cmc_counts = psf_hal_read_encoder(PSF_HAL_CMC_CHANNEL);
         in.cmc_enable = psf_hal_cmc_target(&target);
         in.cmc_target = target;
-        psf_hand_step(&hand, &in, &out);
+        psf_hand_step(&hand, &in, out);
         for (ch = 0u; ch < (uint32_t)PSF_N_FINGERS; ++ch) {
-            psf_hal_write_pwm(ch, out.finger[ch].duty);
+            psf_hal_write_pwm(ch, out->finger[ch].duty);
         }
-        psf_hal_write_pwm(PSF_HAL_CMC_CHANNEL, out.cmc_duty);
-        psf_hal_report(in.tick, &out);
+        psf_hal_write_pwm(PSF_HAL_CMC_CHANNEL, out->cmc_duty);
+        psf_hal_report(in.tick, out);
     }
 }

@@ -25,5 +25,10 @@ psf_command_t psf_hal_host_command(uint32_t channel);
 bool psf_hal_cmc_target(int32_t *target_counts);
 /* Host link: report this tick's outputs (events, states, estimates). */
 void psf_hal_report(int32_t tick, const psf_hand_out_t *out);
+/* Host link, grasp mode: true when the host drives the hand by hand commands (the grasp layer,
+ * psf_hand_grasp_step) instead of per-channel commands; *command is this tick's (PSF_HCMD_NONE if none). */
+bool psf_hal_hand_command(psf_hand_command_t *command);
+/* Host link, grasp mode: report this tick's grasp-layer output (phase, lift flag, hand events). */
+void psf_hal_report_grasp(int32_t tick, const psf_grasp_out_t *out);
 
 #endif
