@@ -24,6 +24,7 @@ grasp: :func:`thumb_cylinder_centre` places the cylinder on its pad at the middl
 
 from __future__ import annotations
 
+import bisect
 import functools
 import json
 import math
@@ -207,6 +208,21 @@ def thumb_cylinder_centre(thumb: ThumbParams, pad: FingertipPad, contact_angle: 
     return float(cu), float(cv)
 
 
+def _interp(x: float, xp: Sequence[float], fp: Sequence[float]) -> float:
+    """``np.interp(x, xp, fp)`` for a scalar ``x``, a strictly increasing ``xp`` and finite tables, bit for bit
+    (numpy's compiled formula: ``fp[j]`` on a knot, else ``slope * (x - xp[j]) + fp[j]``; clamped at the
+    ends) at a fraction of its per-call cost (the soft contact's hot path)."""
+    if x >= xp[-1]:
+        return fp[-1]
+    if x < xp[0]:
+        return fp[0]
+    j = bisect.bisect_right(xp, x) - 1
+    if xp[j] == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    return slope * (x - xp[j]) + fp[j]
+
+
 @dataclass
 class ContactState:
     """One penalty contact (a pressing link on the object) after this tick's update."""
@@ -242,7 +258,10 @@ class SoftContact:
         self._stick: Dict[Tuple[int, int], Tuple[float, float, float]] = {}  # stick-spring stretch [m]
         self.contacts: Dict[Tuple[int, int], ContactState] = {}
         # pad links: (body, pad link) -> (parent link, series table: total approach -> (force, object share))
-        self._pads: Dict[Tuple[int, int], Tuple[int, np.ndarray, np.ndarray, np.ndarray]] = {}
+        # (the tables also as lists for _interp, the hot path's np.interp)
+        self._pads: Dict[Tuple[int, int], Tuple[int, np.ndarray, np.ndarray, np.ndarray, list, list, list]] = {}
+        # per contact: the force on the pressing link (3,) [N] and its point (3,) [m], as floats for apply()
+        self._wrenches: Dict[Tuple[int, int], Tuple[Tuple[float, float, float], Tuple[float, float, float]]] = {}
         self._fresh = False
 
     def add_toucher(self, body: int, pad_stiffness: Optional[float] = None) -> None:
@@ -265,23 +284,36 @@ class SoftContact:
                     d_obj = np.concatenate([np.linspace(0.0, 2e-3, 201), np.linspace(2e-3, 40e-3, 761)[1:]])
                     force = np.array([self.material.law.force(x) for x in d_obj])
                     total = d_obj + force / pad_stiffness
-                    self._pads[(body, la)] = (info[16], total, force, d_obj)
+                    self._pads[(body, la)] = (info[16], total, force, d_obj, total.tolist(), force.tolist(),
+                                              d_obj.tolist())
         self.touchers.append(body)
 
     def reset(self) -> None:
         self._stick.clear()
         self.contacts.clear()
+        self._wrenches.clear()
         self._fresh = False
 
-    def _point_velocity(self, body: int, link: int, point: Sequence[float]) -> Tuple[float, float, float]:
-        """World velocity [m/s] of the point (3,) [m] fixed to ``body``'s ``link``: v + w x r, as floats."""
+    def _link_motion(self, body: int, links: Iterable[int]) -> Dict[int, tuple]:
+        """(position (3,) [m], linear (3,) [m/s], angular velocity (3,) [rad/s]) of each link of ``body``
+        (-1: the base), world frame; the links in one ``getLinkStates`` call."""
         cid = self.sim.client._client
-        if link == -1:
-            pos = pb.getBasePositionAndOrientation(body, physicsClientId=cid)[0]
+        links = sorted(set(links))
+        out: Dict[int, tuple] = {}
+        if links and links[0] == -1:
             lin, ang = pb.getBaseVelocity(body, physicsClientId=cid)
-        else:
-            st = pb.getLinkState(body, link, computeLinkVelocity=1, physicsClientId=cid)
-            pos, lin, ang = st[0], st[6], st[7]
+            out[-1] = (pb.getBasePositionAndOrientation(body, physicsClientId=cid)[0], lin, ang)
+            links = links[1:]
+        if links:
+            for link, st in zip(links, pb.getLinkStates(body, links, computeLinkVelocity=1, physicsClientId=cid)):
+                out[link] = (st[0], st[6], st[7])
+        return out
+
+    @staticmethod
+    def _point_velocity(motion: tuple, point: Sequence[float]) -> Tuple[float, float, float]:
+        """World velocity [m/s] of ``point`` (3,) [m] fixed to a link in ``motion`` (:meth:`_link_motion`):
+        v + w x r, with np.cross's products and differences in its order."""
+        pos, lin, ang = motion
         rx, ry, rz = point[0] - pos[0], point[1] - pos[1], point[2] - pos[2]
         return (lin[0] + (ang[1] * rz - ang[2] * ry), lin[1] + (ang[2] * rx - ang[0] * rz),
                 lin[2] + (ang[0] * ry - ang[1] * rx))
@@ -295,7 +327,7 @@ class SoftContact:
         mat, law = self.material, self.material.law
         dt = self.sim.dt
         k_stick, c_stick, mu, damping = mat.stick_stiffness, mat.stick_damping, mat.friction, mat.damping
-        seen = {}
+        seen, wrenches = {}, {}
         closest = functools.partial(pb.getClosestPoints, bodyB=self.body, distance=self.margin,
                                     physicsClientId=c._client)  # no BulletClient wrapper per call
         for toucher in self.touchers:
@@ -303,16 +335,20 @@ class SoftContact:
             for cp in closest(bodyA=toucher):
                 if cp[3] not in deepest or cp[8] < deepest[cp[3]][8]:
                     deepest[cp[3]] = cp
-            for link, cp in deepest.items():
+            hits = [(link, cp) for link, cp in deepest.items() if -cp[8] > 0.0]  # indented
+            if not hits:
+                continue
+            motion = self._link_motion(toucher, [link for link, _ in hits])
+            if self._dynamic:
+                obj_motion = self._link_motion(self.body, [cp[4] for _, cp in hits])
+            for link, cp in hits:
                 d = -cp[8]
-                if d <= 0.0:
-                    continue
                 nx, ny, nz = (float(x) for x in cp[7])
                 a, b = cp[5], cp[6]
                 p = (0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2]))
-                vx, vy, vz = self._point_velocity(toucher, link, p)
+                vx, vy, vz = self._point_velocity(motion[link], p)
                 if self._dynamic:
-                    ox, oy, oz = self._point_velocity(self.body, cp[4], p)
+                    ox, oy, oz = self._point_velocity(obj_motion[cp[4]], p)
                     vx, vy, vz = vx - ox, vy - oy, vz - oz
                 vn = vx * nx + vy * ny + vz * nz
                 ramp = min(1.0, d / self.damping_ramp)
@@ -320,7 +356,7 @@ class SoftContact:
                 if pad is None:
                     f_el, share = law.force(d), d
                 else:  # pad and object in series: the object takes its share of the approach
-                    f_el, share = float(np.interp(d, pad[1], pad[2])), float(np.interp(d, pad[1], pad[3]))
+                    f_el, share = _interp(d, pad[4], pad[5]), _interp(d, pad[4], pad[6])
                 fn = max(0.0, f_el - damping * vn * ramp)
                 vtx, vty, vtz = vx - vn * nx, vy - vn * ny, vz - vn * nz
                 key = (toucher, link)
@@ -339,23 +375,24 @@ class SoftContact:
                 self._stick[key] = (sx, sy, sz)
                 seen[key] = ContactState(share, fn, np.array((fx, fy, fz)), np.array((nx, ny, nz)), np.array(p),
                                          sliding)
+                wrenches[key] = ((fn * nx + fx, fn * ny + fy, fn * nz + fz), p)
         for key in list(self._stick):
             if key not in seen:
                 del self._stick[key]
         self.contacts = seen
+        self._wrenches = wrenches
         self._fresh = True
 
     def apply(self) -> None:
         if not self._fresh:
             self.update()
         cid = self.sim.client._client
-        for (toucher, link), cs in self.contacts.items():
-            f = cs.normal_force * cs.normal + cs.tangential_force
+        for (toucher, link), (f, point) in self._wrenches.items():  # normal_force * normal + tangential_force
             pad = self._pads.get((toucher, link))
             target = link if pad is None else pad[0]
-            pb.applyExternalForce(toucher, target, f.tolist(), cs.point.tolist(), pb.WORLD_FRAME, physicsClientId=cid)
+            pb.applyExternalForce(toucher, target, f, point, pb.WORLD_FRAME, physicsClientId=cid)
             if self._dynamic:
-                pb.applyExternalForce(self.body, -1, (-f).tolist(), cs.point.tolist(), pb.WORLD_FRAME,
+                pb.applyExternalForce(self.body, -1, (-f[0], -f[1], -f[2]), point, pb.WORLD_FRAME,
                                       physicsClientId=cid)
         self._fresh = False
 
