@@ -1,7 +1,8 @@
-"""Speed of the 1 kHz FingerBench loop: tendon/SEA layer against bare ``stepSimulation``.
+"""Speed of the 1 kHz loops: FingerBench's tendon/SEA layer against bare ``stepSimulation``, and HandGrasp's
+bare stepping, Python plant and compiled bank side by side (issue 9 item 9).
 
-Three loops over the same scene (one PSF module facing the rigid cylinder for an adaptive grasp), timed
-in one process, one after the other, on one core:
+**FingerBench** (one PSF module facing the rigid cylinder for an adaptive grasp), three loops timed in one
+process, one after the other, on one core:
 
 * ``env``: the full Gymnasium ``env.step`` (sensing, tendon layer, torques, step, observation, info);
 * ``layer``: the PSF layer alone (sense + actuate + stepSimulation), no Gymnasium wrapping;
@@ -10,8 +11,28 @@ in one process, one after the other, on one core:
   the *static* scene (no torques: the finger rests and Bullet's work per step is much smaller).
 
 Reports physics steps/s, the real-time factor (steps/s / 1000) and the overhead ratios against the in-situ
-bare stepping (the honest one: same motion, same contacts). Goals (foundation issue): >= 20x real time; layer overhead <= 2.5x bare stepping. A
-benchmark, not a timed test: ratios are measured within one run so that machine noise largely cancels.
+bare stepping (the honest one: same motion, same contacts). Goals (foundation issue): >= 20x real time;
+layer overhead <= 2.5x bare stepping.
+
+**HandGrasp** (``TendonHand/HandGrasp-v0``, the hand on the arm, the table plane and one library object: the
+rigid and the soft12 50 mm cylinder; every PSF channel and the CMC at full duty, the arm still for 1.5 s,
+then lifting at 50 mm/s; control at 50 Hz). Per repeat, interleaved: ``env.step`` with the compiled bank,
+with the Python plant, then each again with the per-tick calls of ``TendonHandEnv.step`` wrapped by timers
+on their instances (the real code path): IK (``Arm.set_ee_target``, every 10 ticks), the object's soft
+contact (``task.before_tick``), the bank (``Hand.actuate`` / ``Hand.sense``: the tendon layer),
+``stepSimulation`` (the bare stepping *in situ*: the same motion and contacts), the task's after-tick (object
+sense, fragility, pose read), and the rest of ``env.step`` (action check, observation, reward, info, and the
+timers' own cost). Min and median over the repeats; real-time factor = 1 ms / the min per tick; the layer
+ratio = (step + bank) / step. Times are this thread's CPU time (``time.thread_time``): the machine is shared,
+and wall time would count other processes' time slices. Goals (issue 9): >= 10x real time with all six
+channels, the arm and contacts; tendon layer <= 1.15x bare stepping; bare stepping <= 87 us per tick.
+
+**Engine settings** (HandGrasp): each candidate setting applied to the built scene, over seeds with
+placement jitter: its in-situ step cost and its accuracy effect against the default run of the same seed
+(digit forces at the end of closing and at the end, joint angles, lift, joint-limit excess), with a pure
+reordering of the contacts as the yardstick of the grasp's own sensitivity.
+
+A benchmark, not a timed test: ratios are measured within one run so that machine noise largely cancels.
 
     python -m experiments.bench [--quick] [--out DIR]
 """
@@ -23,6 +44,7 @@ import time
 from typing import Any, Callable, Dict, List, Sequence, Tuple
 
 import numpy as np
+import pybullet as pb
 
 from envs.finger_bench import FingerBenchEnv
 
@@ -127,7 +149,7 @@ class _Timed:
 
     def __init__(self, fn: Callable[..., Any]) -> None:
         self.fn, self.spent, self.calls = fn, 0.0, 0
-        self._clock = time.perf_counter
+        self._clock = time.thread_time  # CPU time: the machine is shared (module docstring)
 
     def __call__(self, *args: Any, **kw: Any) -> Any:
         t0 = self._clock()
@@ -155,7 +177,7 @@ def _run(env, ticks: int, timed: bool) -> Tuple[float, Dict[str, float]]:
             setattr(obj, method, timers[label])
     n = ticks // env.ticks_per_step
     actions = [grasp_action(k, env.control_hz) for k in range(n)]
-    step, clock = env.step, time.perf_counter
+    step, clock = env.step, time.thread_time
     t0 = clock()
     for a in actions:
         step(a)
@@ -245,6 +267,132 @@ def hand_grasp_report(h: Dict[str, Any]) -> List[str]:
     return lines
 
 
+# --------------------------------------------------------------------------- HandGrasp engine settings
+# Each setting's cost (in-situ stepSimulation and env.step per tick) and accuracy effect on the grasp,
+# applied to the built scene after reset. The grasp is sensitive to the order of contacts: a pure
+# reordering (``reorder``: Bullet's overlapping pairs unsorted; same physics) moves the end state by as
+# much as a real change, so each setting's change is read against that spread, over several seeds.
+
+
+def _each_collider(env) -> List[Tuple[int, int]]:
+    c = env.sim.client
+    return [(b, l) for b in (env.arm.body, env.task.obj.body, env.task.table)
+            for l in range(-1, c.getNumJoints(b))]
+
+
+def _processing_threshold_zero(env) -> None:
+    # only touching manifold points become solver rows (Bullet's default processes every point in the
+    # manifold, up to the 2 cm breaking threshold, as speculative contacts)
+    c = env.sim.client
+    for b, l in _each_collider(env):
+        c.changeDynamics(b, l, contactProcessingThreshold=0.0)
+
+
+def _table_box(env) -> None:
+    # a 1.2 x 1.2 x 0.05 m box with its top at z = 0 in place of the infinite plane, whose AABB overlaps
+    # every link of the arm and hand (one narrow-phase pair each per tick)
+    c, task = env.sim.client, env.task
+    friction = c.getDynamicsInfo(task.table, -1)[1]
+    c.removeBody(task.table)
+    box = c.createCollisionShape(pb.GEOM_BOX, halfExtents=[0.6, 0.6, 0.025])
+    task.table = c.createMultiBody(0.0, box, basePosition=[0.5, 0.0, -0.025])
+    c.changeDynamics(task.table, -1, lateralFriction=friction)
+
+
+SETTINGS: Dict[str, Tuple[str, Callable[[Any], None]]] = {
+    "default": ("as built", lambda env: None),
+    "reorder": ("deterministicOverlappingPairs 0 (same physics, another contact order: the spread)",
+                lambda env: env.sim.client.setPhysicsEngineParameter(deterministicOverlappingPairs=0)),
+    "processing_threshold_0": ("contactProcessingThreshold 0 on every collider", _processing_threshold_zero),
+    "table_box": ("the table as a 50 mm box instead of a plane", _table_box),
+    "iterations_15": ("15 solver iterations instead of 20",
+                      lambda env: env.sim.client.setPhysicsEngineParameter(numSolverIterations=15)),
+    "residual_1e-3": ("solverResidualThreshold 1e-3 instead of 1e-4",
+                      lambda env: env.sim.client.setPhysicsEngineParameter(solverResidualThreshold=1e-3)),
+}
+
+
+def _limit_excess(env) -> float:
+    """Largest excursion [rad] of a PSF joint past its URDF limits (extension stop or RoM) right now."""
+    bank = env.hand.bank
+    worst = 0.0
+    for i, lims in enumerate(bank.limits):
+        for j, (lo, hi) in enumerate(lims):
+            worst = max(worst, lo - bank.q[i, j], bank.q[i, j] - hi)
+    return worst
+
+
+def _settings_run(env, setting: str, seed: int, ticks: int) -> Dict[str, Any]:
+    env.reset(seed=seed)
+    SETTINGS[setting][1](env)
+    timer = _Timed(env.sim.step)
+    env.sim.step = timer
+    n, close = ticks // env.ticks_per_step, int(CLOSE_S * env.control_hz)
+    excess, closed = 0.0, None
+    t0 = time.thread_time()
+    for k in range(n):
+        env.step(grasp_action(k, env.control_hz))
+        excess = max(excess, _limit_excess(env))
+        if k + 1 == min(close, n):  # end of closing (or of a shorter run)
+            closed = env.task.digit_forces()
+    wall = time.thread_time() - t0
+    return {"step_us": timer.spent / ticks * 1e6, "env_us": wall / ticks * 1e6, "closed_forces": closed,
+            "end": _grasp_state(env), "limit_excess_rad": excess}
+
+
+def measure_settings(obj: str, seeds: Sequence[int], ticks: int) -> Dict[str, Any]:
+    """Per setting: median in-situ step and env.step cost [us/tick] over the seeds, and against the default
+    run of the same seed: mean |change| of the digit forces at the end of closing and at the end [N], of
+    the PSF joint angles at the end [deg], of the lift [mm]; the worst joint-limit excess [deg]."""
+    from envs.hand_grasp import HandGraspEnv
+
+    env = HandGraspEnv(objects=obj, jitter=0.005, control_hz=50)
+    runs: Dict[str, List[Dict[str, Any]]] = {s: [] for s in SETTINGS}
+    for seed in seeds:
+        for s in SETTINGS:  # interleaved
+            runs[s].append(_settings_run(env, s, seed, ticks))
+    env.close()
+    out: Dict[str, Any] = {}
+    for s, rs in runs.items():
+        base = runs["default"]
+        d_closed = [float(np.mean(np.abs(r["closed_forces"] - b["closed_forces"]))) for r, b in zip(rs, base)]
+        d_end = [float(np.mean(np.abs(r["end"]["digit_forces_N"] - b["end"]["digit_forces_N"]))) for r, b in zip(rs, base)]
+        d_q = [float(np.degrees(np.mean(np.abs(r["end"]["q_rad"] - b["end"]["q_rad"])))) for r, b in zip(rs, base)]
+        d_lift = [abs(r["end"]["lift_m"] - b["end"]["lift_m"]) * 1e3 for r, b in zip(rs, base)]
+        out[s] = {"description": SETTINGS[s][0],
+                  "step_us_per_tick": float(np.median([r["step_us"] for r in rs])),
+                  "env_us_per_tick": float(np.median([r["env_us"] for r in rs])),
+                  "closed_force_change_N": float(np.mean(d_closed)), "end_force_change_N": float(np.mean(d_end)),
+                  "end_angle_change_deg": float(np.mean(d_q)), "lift_change_mm": float(np.mean(d_lift)),
+                  "mean_closed_force_N": float(np.mean([np.sum(r["closed_forces"]) for r in rs])),
+                  "mean_lift_mm": float(np.mean([r["end"]["lift_m"] for r in rs]) * 1e3),
+                  "limit_excess_deg": float(np.degrees(max(r["limit_excess_rad"] for r in rs)))}
+    base = out["default"]
+    for s in out.values():
+        s["step_vs_default"] = s["step_us_per_tick"] / base["step_us_per_tick"]
+        s["env_vs_default"] = s["env_us_per_tick"] / base["env_us_per_tick"]
+    return {"object": obj, "seeds": list(seeds), "ticks": ticks, "settings": out}
+
+
+def settings_report(rows: Sequence[Dict[str, Any]]) -> List[str]:
+    lines = ["## Engine settings: cost and accuracy", "",
+             "Each setting applied after reset; seeds with 5 mm placement jitter; changes are against the default "
+             "run of the same seed (mean |change|); `reorder` is the spread of a pure reordering of the same "
+             "physics, the yardstick for the others.", ""]
+    for r in rows:
+        lines += [f"### {r['object']} ({len(r['seeds'])} seeds x {r['ticks']} ticks)", "",
+                  "| setting | step us/tick | vs default | env us/tick | dF closed N | dF end N | dq end deg | "
+                  "d lift mm | sum F closed N | lift mm | limit excess deg |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+        for name, s in r["settings"].items():
+            lines.append(f"| {name} | {s['step_us_per_tick']:.1f} | {s['step_vs_default']:.3f} | {s['env_us_per_tick']:.1f} | "
+                         f"{s['closed_force_change_N']:.2f} | {s['end_force_change_N']:.2f} | "
+                         f"{s['end_angle_change_deg']:.2f} | {s['lift_change_mm']:.2f} | {s['mean_closed_force_N']:.1f} | "
+                         f"{s['mean_lift_mm']:.1f} | {s['limit_excess_deg']:.2f} |")
+        lines.append("")
+    lines += ["Settings: " + "; ".join(f"`{k}`: {v[0]}" for k, v in SETTINGS.items()) + ".", ""]
+    return lines
+
+
 def main() -> Dict[str, Any]:
     args = parse_args(NAME, "FingerBench physics steps/s with and without the tendon/SEA layer")
     directory = out_dir(args.out, NAME)
@@ -262,6 +410,8 @@ def main() -> Dict[str, Any]:
     summary["hand_grasp"] = {"ticks": h_ticks, "repeats": h_repeats, "control_hz": 50,
                              "objects": [measure_hand_grasp(o, h_ticks, h_repeats) for o in HAND_OBJECTS],
                              "goals": HAND_GOALS}
+    seeds, s_ticks = ((0,), 600) if args.quick else ((0, 1, 2, 3), 2500)
+    summary["hand_grasp"]["engine_settings"] = [measure_settings(o, seeds, s_ticks) for o in HAND_OBJECTS]
     write_summary(directory, summary)
     r, o, f = result["steps_per_s"], result["overhead_vs_bare"], result["real_time_factor"]
     lines = ["# FingerBench speed", "",
@@ -273,7 +423,7 @@ def main() -> Dict[str, Any]:
              f"| bare stepSimulation, static scene | {r['bare_static']:.0f} | {f['bare_static']:.1f}x | "
              f"(layer {o['layer_vs_static_scene']:.2f}x) |", "",
              "Goals: >= 20x real time, layer overhead <= 2.5x bare stepping.", ""]
-    lines += [""] + hand_grasp_report(summary["hand_grasp"])
+    lines += [""] + hand_grasp_report(summary["hand_grasp"]) + settings_report(summary["hand_grasp"]["engine_settings"])
     (directory / "report.md").write_text("\n".join(lines))
     print("\n".join(lines))
     return summary

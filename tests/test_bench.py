@@ -59,3 +59,22 @@ def test_breakdown_and_ratios(hand_grasp):
         # the compiled bank and the Python plant are the same plant (tests/test_tendon_bank.py): same end state
         assert r["plants_agree"] is True
         assert len(r["grasp_state"]["digit_forces_N"]) == 5 and len(r["grasp_state"]["q_rad"]) == 5
+
+
+SETTING_FIELDS = ("step_us_per_tick", "env_us_per_tick", "step_vs_default", "env_vs_default", "closed_force_change_N",
+                  "end_force_change_N", "end_angle_change_deg", "lift_change_mm", "limit_excess_deg")
+
+
+def test_engine_settings_carry_cost_and_accuracy_against_the_default(hand_grasp):
+    rows = hand_grasp["engine_settings"]
+    assert [r["object"] for r in rows] == ["cylinder_d50_rigid", "cylinder_d50_soft12"]
+    for r in rows:
+        s = r["settings"]
+        assert {"default", "reorder", "processing_threshold_0", "table_box"} <= set(s)
+        for name, row in s.items():
+            assert all(isinstance(row[f], (int, float)) and math.isfinite(row[f]) for f in SETTING_FIELDS), (name, row)
+            assert _positive(row["step_us_per_tick"]) and _positive(row["env_us_per_tick"])
+            assert min(row[f] for f in SETTING_FIELDS) >= 0.0
+        # the default is its own reference: no change, ratio 1
+        d = s["default"]
+        assert d["step_vs_default"] == 1.0 and d["closed_force_change_N"] == 0.0 and d["end_angle_change_deg"] == 0.0
