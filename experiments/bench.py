@@ -203,7 +203,9 @@ def measure_hand_grasp(obj: str, ticks: int, repeats: int, control_hz: int = 50)
     per 1 ms tick; the bare stepping is the time inside ``stepSimulation`` of the timed loop (the same
     motion and contacts as the env's)."""
     envs_ = {b: _hand_env(obj, b, control_hz) for b in ("c", "python")}
+    per_tick = _hand_env(obj, "c", 1000)  # control_hz=1000: the rule-based state machine's and firmware's rate
     wall: Dict[str, List[float]] = {f"env_{b}": [] for b in envs_}
+    wall["env_c_control_1000hz"] = []
     parts: Dict[str, Dict[str, List[float]]] = {b: {label: [] for *_, label in PARTS} | {"env_rest": []}
                                                 for b in envs_}
     timed_wall: Dict[str, List[float]] = {b: [] for b in envs_}
@@ -212,6 +214,8 @@ def measure_hand_grasp(obj: str, ticks: int, repeats: int, control_hz: int = 50)
         for b, env in envs_.items():
             w, _ = _run(env, ticks, timed=False)
             wall[f"env_{b}"].append(w / ticks * 1e6)
+        w, _ = _run(per_tick, ticks, timed=False)
+        wall["env_c_control_1000hz"].append(w / ticks * 1e6)
         for b, env in envs_.items():
             w, p = _run(env, ticks, timed=True)
             timed_wall[b].append(w / ticks * 1e6)
@@ -219,7 +223,7 @@ def measure_hand_grasp(obj: str, ticks: int, repeats: int, control_hz: int = 50)
                 parts[b][label].append(s / ticks * 1e6)
             parts[b]["env_rest"].append((w - sum(p.values())) / ticks * 1e6)
             states[b] = _grasp_state(env)
-    for env in envs_.values():
+    for env in (*envs_.values(), per_tick):
         env.close()
     us = {k: _stats(v) for k, v in wall.items()}
     breakdown = {b: {k: _stats(v) for k, v in p.items()} for b, p in parts.items()}
@@ -229,6 +233,7 @@ def measure_hand_grasp(obj: str, ticks: int, repeats: int, control_hz: int = 50)
         us[f"layer_{b}"] = _stats(layer)
     ratio = {b: us[f"layer_{b}"]["median"] / us[f"bare_in_situ_{b}"]["median"] for b in envs_}
     ratio.update({f"env_{b}": us[f"env_{b}"]["median"] / us[f"bare_in_situ_{b}"]["median"] for b in envs_})
+    ratio["env_c_control_1000hz"] = us["env_c_control_1000hz"]["median"] / us["bare_in_situ_c"]["median"]
     return {"object": obj, "us_per_tick": us, "real_time_factor": {k: 1000.0 / v["min"] for k, v in us.items()},
             "breakdown_us_per_tick": breakdown, "timed_loop_us_per_tick": {b: _stats(v) for b, v in timed_wall.items()},
             "layer_vs_bare": ratio, "grasp_state": states["c"],
@@ -248,6 +253,7 @@ def hand_grasp_report(h: Dict[str, Any]) -> List[str]:
                   "|---|---|---|---|---|"]
         for key, label, ref in (("env_c", "env.step, compiled bank", "env_c"),
                                 ("env_python", "env.step, Python plant", "env_python"),
+                                ("env_c_control_1000hz", "env.step at control_hz=1000, compiled", "env_c_control_1000hz"),
                                 ("layer_c", "tendon layer + step, compiled", "c"),
                                 ("layer_python", "tendon layer + step, Python", "python"),
                                 ("bare_in_situ_c", "bare stepSimulation (in situ)", None)):

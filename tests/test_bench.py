@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-LOOPS = ("env_c", "env_python", "layer_c", "layer_python", "bare_in_situ_c", "bare_in_situ_python")
+LOOPS = ("env_c", "env_python", "env_c_control_1000hz", "layer_c", "layer_python", "bare_in_situ_c", "bare_in_situ_python")
 PARTS = ("ik", "object_apply", "bank_actuate", "step", "bank_sense", "task_after", "env_rest")
 
 
