@@ -159,6 +159,17 @@ class _Timed:
         return out
 
 
+def timer_cost(calls: int = 20000) -> Dict[str, float]:
+    """The breakdown's own cost [us per wrapped call]: ``inside`` (counted in the part it wraps: the clock
+    read and the call of a no-op) and ``total`` (what the wrapper adds to env.step)."""
+    t = _Timed(lambda: None)
+    t0 = time.thread_time()
+    for _ in range(calls):
+        t()
+    total = time.thread_time() - t0
+    return {"inside": t.spent / calls * 1e6, "total": total / calls * 1e6}
+
+
 def _hand_env(obj: str, backend: str, control_hz: int):
     from envs.hand_grasp import HandGraspEnv  # the arm's URDF is only needed by this section
 
@@ -236,7 +247,7 @@ def measure_hand_grasp(obj: str, ticks: int, repeats: int, control_hz: int = 50)
     ratio["env_c_control_1000hz"] = us["env_c_control_1000hz"]["median"] / us["bare_in_situ_c"]["median"]
     return {"object": obj, "us_per_tick": us, "real_time_factor": {k: 1000.0 / v["min"] for k, v in us.items()},
             "breakdown_us_per_tick": breakdown, "timed_loop_us_per_tick": {b: _stats(v) for b, v in timed_wall.items()},
-            "layer_vs_bare": ratio, "grasp_state": states["c"],
+            "layer_vs_bare": ratio, "grasp_state": states["c"], "timer_us_per_call": timer_cost(),
             "plants_agree": bool(np.array_equal(states["c"]["q_rad"], states["python"]["q_rad"]))}
 
 
@@ -264,7 +275,9 @@ def hand_grasp_report(h: Dict[str, Any]) -> List[str]:
         for k in r["breakdown_us_per_tick"]["c"]:
             lines.append(f"| {k} | {r['breakdown_us_per_tick']['c'][k]['median']:.1f} | "
                          f"{r['breakdown_us_per_tick']['python'][k]['median']:.1f} |")
-        g = r["grasp_state"]
+        g, tc = r["grasp_state"], r["timer_us_per_call"]
+        lines += ["", f"The timers cost {tc['inside']:.2f} us per wrapped call inside the part they time and "
+                      f"{tc['total']:.2f} us in all (6 wrapped calls per tick, IK every 10th: env_rest carries the rest)."]
         lines += ["", f"End state: digit forces {np.round(g['digit_forces_N'], 2).tolist()} N, lift "
                       f"{g['lift_m'] * 1e3:.1f} mm; plants bit-identical: {r['plants_agree']}.", ""]
     lines += [f"Goals: >= {HAND_GOALS['real_time_factor_min']:g}x real time (env, compiled), tendon layer <= "

@@ -59,6 +59,8 @@ def test_breakdown_and_ratios(hand_grasp):
         # the compiled bank and the Python plant are the same plant (tests/test_tendon_bank.py): same end state
         assert r["plants_agree"] is True
         assert len(r["grasp_state"]["digit_forces_N"]) == 5 and len(r["grasp_state"]["q_rad"]) == 5
+        tc = r["timer_us_per_call"]
+        assert _positive(tc["inside"]) and tc["total"] >= tc["inside"]
 
 
 SETTING_FIELDS = ("step_us_per_tick", "env_us_per_tick", "step_vs_default", "env_vs_default", "closed_force_change_N",
