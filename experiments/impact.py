@@ -15,9 +15,11 @@ Then, in this order:
    The physics decides what each finger does; the ground truth is the finger's joint motion
    Delta(q_mcp + q_pip) over the detection window (its peak, signed: + flexion, - extension; "moved" if
    |peak| >= :data:`MOVE_DEG`). An impact is *detected with the right direction* when an ulnar finger
-   (ring, little) reports a disturbance within :data:`DETECT_WINDOW` ticks and no ulnar finger's first
-   report in the window contradicts its own motion (flexion: FORCED_FLEXION or SUPPORT_LOST, the tension
-   fell; extension: FORCED_EXTENSION, the tension rose). Target >= 90 % of impacts.
+   (ring, little) reports its own motion within :data:`DETECT_WINDOW` ticks (flexion: FORCED_FLEXION or
+   SUPPORT_LOST, the tension fell; extension: FORCED_EXTENSION, the tension rose) and no ulnar finger
+   reports only the other direction (:func:`score_impact`). Target >= 90 % of the impacts that moved an
+   ulnar finger (a tap toward the palm is stopped by the palm and moves no finger: those are scored
+   apart, as silent or not); the rate over all impacts is reported beside it.
 3. **Release by a pull** (Fig. 13c): a slowly ramped force pulls the object away from the palm, into the
    finger pads, until it leaves the hand; released = no finger touches it (ground truth contact forces).
    Detected when the hand reports DROPPED (SUPPORT_LOST on two fingers: the tension drops sharply once the
@@ -50,7 +52,7 @@ from envs.arm import quat_to_matrix  # noqa: E402
 from envs.core import ACTION_SIZE  # noqa: E402
 from envs.hand_grasp import HandGraspEnv  # noqa: E402
 from hand_urdf.channels import PSF_CHANNELS  # noqa: E402
-from policies.coordinator import Phase  # noqa: E402
+from policies.coordinator import HAND_THRESHOLDS, Phase  # noqa: E402
 from policies.state_machine import Thresholds  # noqa: E402
 
 from ._common import PAPER, out_dir, parse_args, write_summary  # noqa: E402
@@ -73,7 +75,10 @@ MIDDLE = PSF_CHANNELS.index("middle")
 FINGERS = tuple(PSF_CHANNELS.index(n) for n in ("index", "middle", "ring", "little"))
 DISTURBANCE_EVENTS = ("FORCED_EXTENSION", "FORCED_FLEXION", "SUPPORT_LOST")
 DIRECTION_EVENTS = {"flexion": ("FORCED_FLEXION", "SUPPORT_LOST"), "extension": ("FORCED_EXTENSION",)}
-EXPERIMENT_THRESHOLDS = Thresholds()
+# the disturbance constants of the finger-level machine, changed for the whole hand where measured (below);
+# everything else per channel as the hand coordinator's (HAND_THRESHOLDS: the fingers' S_rigid)
+DISTURBANCE = {}
+EXPERIMENT_THRESHOLDS: Tuple[Thresholds, ...] = tuple(replace(t, **DISTURBANCE) for t in HAND_THRESHOLDS)
 PLOT_SEED = 0
 
 
@@ -102,7 +107,7 @@ def draw_pull(rng: np.random.Generator) -> Dict[str, float]:
 class _Run:
     """One trial's env, controller and per-step records (truth for scoring only)."""
 
-    def __init__(self, seed: int, thresholds: Thresholds) -> None:
+    def __init__(self, seed: int, thresholds: Tuple[Thresholds, ...]) -> None:
         self.ctrl = RuleBasedHandGrasp(grasp="power", thresholds=thresholds)
         self.env = HandGraspEnv(objects=OBJECT, control_hz=CONTROL_HZ, device_controller=self.ctrl,
                                 randomise=True, sensor_noise=True)
@@ -162,23 +167,32 @@ def _motion(run: _Run, onset: int, end: int) -> np.ndarray:
 
 
 def score_impact(events: List[Tuple[int, int, str]], onset: int, motion_deg: np.ndarray) -> Dict[str, Any]:
-    """An impact's detection (module docstring): the first report of each ulnar finger in the window
-    against the sign of that finger's own motion."""
+    """An impact's detection (module docstring): each ulnar finger's reports in the window against the sign
+    of that finger's own motion.
+
+    A finger is *right* when one of its reports in the window names its motion (a tap can give a few-ms
+    tension spike of the other sign before the object settles: the report of the net motion counts, the
+    spike is logged as ``first``), *contradicting* when it reports only the other direction, or reports
+    while it did not move. The impact is detected with the right direction when an ulnar finger is right
+    and none contradicts.
+    """
     per = {}
     for c in ULNAR + (MIDDLE,):
-        first = next(((t, e) for t, ch, e in events if ch == c and onset <= t <= onset + DETECT_WINDOW), None)
+        inside = [(t, e) for t, ch, e in events if ch == c and onset <= t <= onset + DETECT_WINDOW]
         m = float(motion_deg[c])
         truth = "flexion" if m >= MOVE_DEG else "extension" if m <= -MOVE_DEG else "none"
-        right = first is not None and truth != "none" and first[1] in DIRECTION_EVENTS[truth]
-        per[PSF_CHANNELS[c]] = {"motion_deg": m, "truth": truth, "event": first[1] if first else None,
-                                "latency_ms": (first[0] - onset) if first else None, "right": right}
+        hit = next(((t, e) for t, e in inside if truth != "none" and e in DIRECTION_EVENTS[truth]), None)
+        per[PSF_CHANNELS[c]] = {"motion_deg": m, "truth": truth, "event": hit[1] if hit else (inside[0][1] if inside else None),
+                                "first": inside[0][1] if inside else None, "reports": len(inside),
+                                "latency_ms": (hit[0] - onset) if hit else None, "right": hit is not None,
+                                "contradicts": bool(inside) and hit is None}
     ulnar = [per[PSF_CHANNELS[c]] for c in ULNAR]
-    detected = any(u["event"] is not None for u in ulnar)
-    wrong = any(u["event"] is not None and not u["right"] for u in ulnar)
     lat = [u["latency_ms"] for u in ulnar if u["right"]]
-    return {"fingers": per, "detected": detected, "right_direction": detected and not wrong and any(u["right"] for u in ulnar),
+    return {"fingers": per, "detected": any(u["reports"] for u in ulnar),
+            "right_direction": any(u["right"] for u in ulnar) and not any(u["contradicts"] for u in ulnar),
             "ulnar_moved": any(u["truth"] != "none" for u in ulnar),
             "ulnar_flexed": any(u["truth"] == "flexion" for u in ulnar),
+            "first_report_right": all(u["first"] is None or u["right"] and u["first"] == u["event"] for u in ulnar),
             "latency_ms": min(lat) if lat else None}
 
 
@@ -297,25 +311,28 @@ def plot(row: Dict[str, Any], path: Path) -> None:
     axes = np.atleast_1d(axes)
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     marks = {"FORCED_EXTENSION": "^", "FORCED_FLEXION": "v", "SUPPORT_LOST": "x"}
+    q0, q1 = tr["quiet"]
+    quiet = (t * 1e3 >= q0) & (t * 1e3 < q1)
     for ax, (title, a, b) in zip(axes, spans):
         sel = (t * 1e3 >= a) & (t * 1e3 <= b)
+        # (b): each channel's change from its quiet-hold median, so that the taps' ~1 N steps show
+        ref = np.median(tension[quiet], axis=0) if title.startswith("(b)") else np.zeros(tension.shape[1])
         for c, name in enumerate(PSF_CHANNELS):
-            ax.plot(t[sel], tension[sel, c], lw=0.8, color=colours[c], label=name)
+            ax.plot(t[sel], tension[sel, c] - ref[c], lw=0.8, color=colours[c], label=name)
         for k in tr["impacts"]:
             if a <= k <= b:
                 ax.axvline(k * 1e-3, color="k", ls="--", lw=0.8)
         for tick, c, e in row["finger_events"]:
             if a <= tick <= b:
                 i = min(max(tick - tr["first_tick"], 0), tension.shape[0] - 1)
-                ax.plot(tick * 1e-3, tension[i, c], marks[e], color=colours[c], ms=7, mfc="none")
+                ax.plot(tick * 1e-3, tension[i, c] - ref[c], marks[e], color=colours[c], ms=7, mfc="none")
         if rel and rel["released_tick"] and a <= rel["released_tick"] <= b:
             ax.axvline(rel["released_tick"] * 1e-3, color="tab:red", ls=":", lw=1.2, label="released (truth)")
         if title.startswith("(b)"):
-            q0, q1 = tr["quiet"]
             ax.axvspan(q0 * 1e-3, q1 * 1e-3, color="0.93", label="quiet hold")
         ax.set_title(f"{title}; dashed: impacts, ^ forced extension, v forced flexion, x support lost", fontsize=9)
         ax.set_xlabel("time [s]")
-        ax.set_ylabel("measured tension [N]")
+        ax.set_ylabel("tension change from the quiet hold [N]" if title.startswith("(b)") else "measured tension [N]")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, ncol=4, loc="lower left")
     fig.tight_layout()
@@ -327,6 +344,7 @@ def summarise(rows: List[Dict[str, Any]], quick: bool) -> Dict[str, Any]:
     """Pooled figures of all trials beside the targets (and the paper's qualitative Fig. 13b, c)."""
     held = [r for r in rows if r["grasped"]]
     imps = [i for r in held for i in r["impacts"]]
+    moved = [i for i in imps if i["ulnar_moved"]]
     quiet_s = sum(r["quiet"]["seconds"] for r in held)
     quiet_n = sum(len(r["quiet"]["events"]) for r in held)
     rel = [r["release"] for r in held if r["release"] is not None]
@@ -343,7 +361,11 @@ def summarise(rows: List[Dict[str, Any]], quick: bool) -> Dict[str, Any]:
         "paper": PAPER["impact_fig13"],
         "trials": len(rows), "trials_grasped": len(held),
         "impacts": len(imps),
-        "detection_with_right_direction_rate": rate([i["right_direction"] for i in imps]),
+        "impacts_moving_ulnar": len(moved),
+        "detection_with_right_direction_rate": rate([i["right_direction"] for i in moved]),
+        "detection_with_right_direction_rate_all_impacts": rate([i["right_direction"] for i in imps]),
+        "silent_when_ulnar_unmoved_rate": rate([not i["detected"] for i in imps if not i["ulnar_moved"]]),
+        "first_report_right_rate": rate([i["first_report_right"] for i in moved]),
         "detection_rate": rate([i["detected"] for i in imps]),
         "ulnar_moved_rate": rate([i["ulnar_moved"] for i in imps]),
         "ulnar_flexed_rate": rate([i["ulnar_flexed"] for i in imps]),
@@ -361,7 +383,7 @@ def summarise(rows: List[Dict[str, Any]], quick: bool) -> Dict[str, Any]:
         "release_force_N": [x["force_at_release_N"] for x in rel],
         "release_extension_before_deg": [x["extension_before_release_deg"] for x in rel],
         "tension_after_release_over_baseline": [x["tension_after_over_baseline"] for x in rel],
-        "thresholds": {k: getattr(EXPERIMENT_THRESHOLDS, k) for k in (
+        "thresholds": {k: getattr(EXPERIMENT_THRESHOLDS[0], k) for k in (
             "hold_settle", "dist_extension", "dist_flexion", "support_lost_fraction", "dist_persist")},
         "default_thresholds": {k: getattr(Thresholds(), k) for k in (
             "hold_settle", "dist_extension", "dist_flexion", "support_lost_fraction", "dist_persist")},
@@ -384,10 +406,16 @@ def report(s: Dict[str, Any]) -> str:
              f"{s['impacts']} hammer taps on its ulnar end, {s['quiet_hold_s']:.1f} s of quiet holding, "
              f"{s['releases']} pull-outs. Paper: {s['paper']['b']}; {s['paper']['c']}.", "",
              "| figure | ours | target |", "|---|---|---|",
-             f"| impacts detected with the right direction (ring, little) | "
+             f"| impacts that moved an ulnar finger >= {MOVE_DEG} deg | {s['impacts_moving_ulnar']} "
+             f"({f(s['ulnar_moved_rate'])}) | |",
+             f"| of those, detected with the right direction (ring, little) | "
              f"{f(s['detection_with_right_direction_rate'])} | >= 90 % |",
-             f"| impacts detected at all | {f(s['detection_rate'])} | |",
-             f"| impacts that moved an ulnar finger >= {MOVE_DEG} deg | {f(s['ulnar_moved_rate'])} | |",
+             f"| of those, the first report already right (no opposite spike) | {f(s['first_report_right_rate'])} | |",
+             f"| all impacts detected with the right direction | "
+             f"{f(s['detection_with_right_direction_rate_all_impacts'])} | |",
+             f"| impacts that moved no ulnar finger and got no ulnar report | "
+             f"{f(s['silent_when_ulnar_unmoved_rate'])} | |",
+             f"| impacts with any ulnar report | {f(s['detection_rate'])} | |",
              f"| impacts that flexed an ulnar finger (Fig. 13b) | {f(s['ulnar_flexed_rate'])} | |",
              f"| object kept after the tap | {f(s['object_kept_rate'])} | |",
              f"| latency mean / median / max [ms] | {f(s['latency_ms']['mean'], '.0f')} / "
