@@ -50,6 +50,11 @@ class DeviceCalibration:
     cmc_counts_per_rad: float  # thumb CMC encoder counts per radian of rotation
     cmc_range: Tuple[float, float]  # CMC joint range [rad]
 
+    def __post_init__(self) -> None:
+        # eq. (3)'s constants as arrays once: tension() runs every control step (every tick at 1 kHz)
+        object.__setattr__(self, "_slope", np.asarray(self.tension_slope, dtype=np.float64))
+        object.__setattr__(self, "_intercept", np.asarray(self.tension_intercept, dtype=np.float64))
+
     @property
     def pairs(self) -> Tuple[Tuple[float, float], ...]:
         """(slope, intercept) per PSF channel, the coordinator's ``calibrations`` argument."""
@@ -57,7 +62,7 @@ class DeviceCalibration:
 
     def tension(self, codes: np.ndarray) -> np.ndarray:
         """Eq. (3) per channel [N] for codes of shape (..., 5)."""
-        return np.asarray(codes, dtype=np.float64) * np.asarray(self.tension_slope) + np.asarray(self.tension_intercept)
+        return np.asarray(codes, dtype=np.float64) * self._slope + self._intercept
 
     def excursion(self, counts: np.ndarray) -> np.ndarray:
         return np.asarray(counts, dtype=np.float64) * self.metres_per_count
