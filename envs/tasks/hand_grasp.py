@@ -177,6 +177,11 @@ class HandGraspTask:
         self.obj.reset()
         self.start = np.asarray(c.getBasePositionAndOrientation(self.obj.body)[0], dtype=float)
         self._links = [[arm.links[l] for l in DIGIT_LINKS[n]] for n in PSF_CHANNELS]
+        # hot path (every tick / step): link -> digit, and the client's calls bound once (BulletClient builds a
+        # wrapper per attribute lookup)
+        self._digit_of = {link: i for i, links in enumerate(self._links) for link in links}
+        self._base_pose = c.getBasePositionAndOrientation
+        self._contact_points = c.getContactPoints
         self.lift = 0.0
         self.max_lift = 0.0
         self.held_ticks = 0
@@ -216,8 +221,7 @@ class HandGraspTask:
     def after_tick(self) -> None:
         obj = self.obj
         obj.sense()
-        c = self.env.sim.client
-        z = c.getBasePositionAndOrientation(obj.body)[0][2]
+        z = self._base_pose(obj.body)[0][2]
         self.lift = z - self.start[2]
         self.max_lift = max(self.max_lift, self.lift)
         if self.lift >= LIFT_OK:
@@ -235,10 +239,11 @@ class HandGraspTask:
             for i, links in enumerate(self._links):
                 out[i] = obj.contact.normal_forces(body, links)
         else:
-            for cp in self.env.sim.client.getContactPoints(bodyA=body, bodyB=obj.body):
-                for i, links in enumerate(self._links):
-                    if cp[3] in links:
-                        out[i] += cp[9]
+            digit_of = self._digit_of
+            for cp in self._contact_points(bodyA=body, bodyB=obj.body):
+                i = digit_of.get(cp[3])
+                if i is not None:
+                    out[i] += cp[9]
         return out
 
     def evaluate(self, env, action: np.ndarray) -> Tuple[float, bool, Dict[str, Any]]:
@@ -266,7 +271,7 @@ class HandGraspTask:
 
     def info(self) -> Dict[str, Any]:
         obj = self.obj
-        pos = self.env.sim.client.getBasePositionAndOrientation(obj.body)[0]
+        pos = self._base_pose(obj.body)[0]
         out = {"object": obj.name, "category": obj.entry["category"], "material": obj.entry["material"],
                "object_position": np.asarray(pos), "lift": self.lift, "digits_touching": self._forces > TOUCH_N,
                "digit_forces": self._forces.copy(), "dropped": self.dropped, "is_success": self.success,
