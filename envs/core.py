@@ -303,10 +303,11 @@ class TendonHandEnv(gym.Env):
 
     def _divergence(self) -> Optional[str]:
         b = self.hand.bank
-        if not (np.all(np.isfinite(b.q)) and np.all(np.isfinite(b.tension))):
+        # the arrays' own methods: np.all / np.max dispatch through Python wrappers (~5 us each; every tick at 1 kHz)
+        if not (np.isfinite(b.q).all() and np.isfinite(b.tension).all()):
             return f"simulation diverged at tick {self.tick}: non-finite hand state"
-        if float(np.max(b.tension)) > 2.0 * self.hand.params.sea.max_tension:
-            return f"simulation diverged at tick {self.tick}: tension {float(np.max(b.tension)):.1f} N"
+        if float(b.tension.max()) > 2.0 * self.hand.params.sea.max_tension:
+            return f"simulation diverged at tick {self.tick}: tension {float(b.tension.max()):.1f} N"
         return None
 
     def _observation(self) -> Dict[str, np.ndarray]:
