@@ -318,6 +318,14 @@ def _table_box(env) -> None:
     c.changeDynamics(task.table, -1, lateralFriction=friction)
 
 
+def _object_away(env) -> None:
+    # the floor: the same hand, arm and table without the object's contact rows (the object parked 5 m
+    # away as a static body; the fingers close on nothing)
+    c, body = env.sim.client, env.task.obj.body
+    c.changeDynamics(body, -1, mass=0.0)
+    c.resetBasePositionAndOrientation(body, [5.0, 5.0, 5.0], [0.0, 0.0, 0.0, 1.0])
+
+
 SETTINGS: Dict[str, Tuple[str, Callable[[Any], None]]] = {
     "default": ("as built", lambda env: None),
     "reorder": ("deterministicOverlappingPairs 0 (same physics, another contact order: the spread)",
@@ -328,6 +336,8 @@ SETTINGS: Dict[str, Tuple[str, Callable[[Any], None]]] = {
                       lambda env: env.sim.client.setPhysicsEngineParameter(numSolverIterations=15)),
     "residual_1e-3": ("solverResidualThreshold 1e-3 instead of 1e-4",
                       lambda env: env.sim.client.setPhysicsEngineParameter(solverResidualThreshold=1e-3)),
+    "no_object": ("floor, not a setting: the object parked away, no object contacts (accuracy columns n/a)",
+                  _object_away),
 }
 
 
