@@ -35,10 +35,11 @@ from tqdm import tqdm  # noqa: E402
 import envs  # noqa: E402,F401  (registers the env ids)
 from hand_urdf.channels import PSF_CHANNELS  # noqa: E402
 from hand_urdf.params import DEFAULT_HAND  # noqa: E402
-from policies.coordinator import HAND_THRESHOLDS, GraspConfig, Phase  # noqa: E402
+from policies.coordinator import HAND_THRESHOLDS, Phase  # noqa: E402
 
 from ._common import PAPER, out_dir, parse_args, write_summary  # noqa: E402
 from ._controllers import RuleBasedHandGrasp  # noqa: E402
+from .safe_grasp import hand_grasp_config  # noqa: E402
 
 NAME = "posture"
 OBJECTS = ("power_drill", "wine_glass", "plastic_pear")
@@ -49,7 +50,6 @@ SETTLE_S = 0.2  # s after READY before the true posture is read (the loaded gras
 MAX_S = 10.0  # s: a grasp that has not reached READY by then failed
 TRIALS_FULL = 10
 QUICK_OBJECTS = ("plastic_pear",)
-GRASP_CONFIG = GraspConfig()
 
 
 def joint_ranges() -> np.ndarray:
@@ -83,7 +83,7 @@ def true_angles(q: np.ndarray) -> np.ndarray:
 def run_trial(job: Tuple[str, int]) -> Dict[str, Any]:
     """One grasp of ``object`` under ``seed``: the nine true and estimated angles once it is formed."""
     name, seed = job
-    ctrl = RuleBasedHandGrasp(grasp="power", thresholds=HAND_THRESHOLDS, grasp_config=GRASP_CONFIG)
+    ctrl = RuleBasedHandGrasp(grasp="power", thresholds=HAND_THRESHOLDS, grasp_config=hand_grasp_config())
     env = gym.make("TendonHand/HandGrasp-v0", objects=name, device_controller=ctrl, randomise=True).unwrapped
     try:
         obs, info = env.reset(seed=seed)
