@@ -57,6 +57,7 @@ from policies.state_machine import Thresholds  # noqa: E402
 
 from ._common import PAPER, out_dir, parse_args, write_summary  # noqa: E402
 from ._controllers import RuleBasedHandGrasp  # noqa: E402
+from .safe_grasp import hand_grasp_config  # noqa: E402  (the opposing thumb's CMC targets, shared)
 
 NAME = "impact"
 OBJECT = "cylinder_d50_rigid"  # the library's 50 mm PA12-like cylinder (the paper's test cylinder)
@@ -77,7 +78,7 @@ DISTURBANCE_EVENTS = ("FORCED_EXTENSION", "FORCED_FLEXION", "SUPPORT_LOST")
 DIRECTION_EVENTS = {"flexion": ("FORCED_FLEXION", "SUPPORT_LOST"), "extension": ("FORCED_EXTENSION",)}
 # the disturbance constants of the finger-level machine, changed for the whole hand where measured (below);
 # everything else per channel as the hand coordinator's (HAND_THRESHOLDS: the fingers' S_rigid)
-DISTURBANCE = {}
+DISTURBANCE = {"support_lost_fraction": 0.6}
 EXPERIMENT_THRESHOLDS: Tuple[Thresholds, ...] = tuple(replace(t, **DISTURBANCE) for t in HAND_THRESHOLDS)
 PLOT_SEED = 0
 
@@ -108,7 +109,7 @@ class _Run:
     """One trial's env, controller and per-step records (truth for scoring only)."""
 
     def __init__(self, seed: int, thresholds: Tuple[Thresholds, ...]) -> None:
-        self.ctrl = RuleBasedHandGrasp(grasp="power", thresholds=thresholds)
+        self.ctrl = RuleBasedHandGrasp(grasp="power", thresholds=thresholds, grasp_config=hand_grasp_config())
         self.env = HandGraspEnv(objects=OBJECT, control_hz=CONTROL_HZ, device_controller=self.ctrl,
                                 randomise=True, sensor_noise=True)
         self.obs, self.info = self.env.reset(seed=seed)

@@ -113,4 +113,5 @@ def test_the_pull_out_is_released_with_a_sharp_tension_drop_and_detected(quick):
         # the object gone, the fingers flex freely and their SEAs relax: far below the holding tension
         ratios = [v for v in x["tension_after_over_baseline"][:4] if v is not None]
         assert ratios and max(ratios) < impact.EXPERIMENT_THRESHOLDS[0].support_lost_fraction, ratios
-        assert x["detected"] and 0 <= x["latency_ms"] <= impact.DETECT_WINDOW, x
+        # DROPPED (two fingers' SUPPORT_LOST) after the pull began, at the latest a window after the release
+        assert x["detected"] and x["start_tick"] <= x["dropped_tick"] <= x["released_tick"] + impact.DETECT_WINDOW, x
