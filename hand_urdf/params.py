@@ -301,7 +301,29 @@ class PalmParams:
     finger_pitch: float = 21.0e-3  # lateral spacing of the finger MCPs
     # MCP axis positions (x forward, y lateral, z dorsal) in the palm frame, index to little.
     mcp_x: Tuple[float, float, float, float] = (111.0e-3, 115.0e-3, 112.0e-3, 106.0e-3)
-    thumb_base: Tuple[float, float, float] = (35.0e-3, 40.0e-3, -8.0e-3)
+    # The thumb's mount (issue 9 item 2; read by hand_urdf.kinematics.thumb_mount and the URDF builder). The
+    # paper's Fig. 3b shows a worm-driven CMC rotation at the thumb's base and one IP flexion joint, and no
+    # dimensions; these four values are ours, from a search over them (scripted, not in the repository)
+    # scored by what tests/test_thumb_opposition.py checks: pad-to-pad pinch with the index and middle,
+    # opposed power grasps of the library's 50/70 mm cylinders and 50/65/80 mm spheres, the thumb clear of
+    # palm and fingers at CMC 0. The thumb IP channel (ThumbParams) is untouched.
+    # CMC joint origin: on the palm's radial side, 5 mm into its palmar half, 80 mm from the wrist (31 mm
+    # behind the index MCP, 4.5 mm radial of its mid-plane): the thumb has no MCP joint, so its base sits
+    # where a human thumb's metacarpal head is when opposed; 36 mm (not the 44 mm palm edge) keeps the
+    # pinch reach, and 31 mm behind the MCP keeps the metacarpal clear of the index flexed to 90 deg.
+    thumb_base: Tuple[float, float, float] = (80.00e-3, 36.00e-3, -9.70e-3)
+    # Metacarpal frame at CMC 0 (URDF roll-pitch-yaw, deg): the thumb points forward-radially (yaw 67 deg)
+    # and down out of the palm (pitch 36 deg), rolled so that its pad (-z) faces the radial side: at CMC 0
+    # the thumb lies beside the index, clear of every finger over its full flexion (open thumb).
+    thumb_mount_rpy_deg: Tuple[float, float, float] = (-130.85, 36.40, 67.22)
+    # CMC axis (palm frame, unit): along the palm's long axis (toward the wrist, 9.9 deg radial) tilted 30.9 deg
+    # palmar. Turning 0 -> 100 deg swings the thumb from beside the index under the fingers (the previous axis,
+    # along the metacarpal, turned the thumb about itself and moved its tip dorsally).
+    thumb_cmc_axis: Tuple[float, float, float] = (-0.8450, 0.1470, -0.5142)
+    # CMC axis to IP axis in the hand (the bench module keeps ThumbParams.metacarpal_length, 45 mm): the human
+    # thumb's metacarpal + proximal phalanx (~46 + 32 mm) is what this one link stands for; 62.3 mm with the
+    # 38 mm distal phalanx makes a 100 mm thumb, ~47 % of the 213.5 mm hand (human ~ 0.45-0.5).
+    thumb_metacarpal_length: float = 62.30e-3
     hand_mass: float = 0.513  # Table I total, the palm link takes what the digits do not
 
 

@@ -15,11 +15,11 @@ can be checked byte for byte against a fresh generation (``python -m hand_urdf``
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Iterable, List, Sequence, Tuple
 
 from .arm import ARM_HAND_URDF_NAME, ARM_URDF_NAME, arm_hand_urdf, arm_urdf
+from .kinematics import matrix_rpy, thumb_mount
 from .params import DEFAULT_HAND, FingerParams, HandParams, ThumbParams
 
 URDF_DIR = Path(__file__).resolve().parent / "urdf"
@@ -184,13 +184,16 @@ def hand_urdf(hand: HandParams = DEFAULT_HAND) -> str:
         y = (i - (n - 1) / 2.0) * p.finger_pitch  # index at +y (radial side), little at -y
         _add_digit(u, hand, f.name, "palm", (p.mcp_x[i], -y, 0.0), (0.0, 0.0, 0.0), _finger_chain(f),
                    f.width, f.thickness)
-    # Thumb: the CMC joint turns the thumb metacarpal about the palm's x axis (opposition); the
-    # metacarpal points forward-radially and the IP flexes toward the palm.
-    u.joint("thumb_cmc", "revolute", "palm", "thumb_metacarpal", p.thumb_base, axis=(1.0, 0.0, 0.0),
-            limits=t.cmc_range, rpy=(0.0, 0.0, math.radians(50.0)), effort=5.0, velocity=2.0)
-    u.box_link("thumb_metacarpal", t.metacarpal_mass, (t.metacarpal_length, t.width, t.thickness),
-               (t.metacarpal_length / 2.0, 0.0, 0.0), "phalanx", hand.pad.phalanx_friction)
-    _add_digit(u, hand, "thumb", "thumb_metacarpal", (t.metacarpal_length, 0.0, 0.0), (0.0, 0.0, 0.0),
+    # Thumb (hand_urdf.kinematics.thumb_mount): the CMC joint at the palm's radial, palmar edge turns the
+    # metacarpal about PalmParams.thumb_cmc_axis from the open (CMC 0) to the opposed posture; the IP
+    # flexes toward the metacarpal frame's -z. The axis is written in the joint frame, as URDF wants.
+    origin, R0, axis = thumb_mount(hand)
+    ml = p.thumb_metacarpal_length
+    u.joint("thumb_cmc", "revolute", "palm", "thumb_metacarpal", origin, axis=axis,
+            limits=t.cmc_range, rpy=matrix_rpy(R0), effort=5.0, velocity=2.0)
+    u.box_link("thumb_metacarpal", t.metacarpal_mass, (ml, t.width, t.thickness),
+               (ml / 2.0, 0.0, 0.0), "phalanx", hand.pad.phalanx_friction)
+    _add_digit(u, hand, "thumb", "thumb_metacarpal", (ml, 0.0, 0.0), (0.0, 0.0, 0.0),
                _thumb_chain(t), t.width, t.thickness)
     return u.text()
 

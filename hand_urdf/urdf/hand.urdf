@@ -221,24 +221,24 @@
   </link>
   <joint name="thumb_cmc" type="revolute">
     <parent link="palm"/><child link="thumb_metacarpal"/>
-    <origin xyz="0.035 0.04 -0.008" rpy="0 0 0.872665"/>
-    <axis xyz="1 0 0"/>
+    <origin xyz="0.08 0.036 -0.0097" rpy="-2.283763 0.6353 1.17321"/>
+    <axis xyz="0.150879 -0.147722 0.977453"/>
     <limit lower="0" upper="1.745329" effort="5" velocity="2"/>
     <dynamics damping="0" friction="0"/>
   </joint>
   <link name="thumb_metacarpal">
     <contact><lateral_friction value="0.5"/></contact>
     <inertial>
-      <origin xyz="0.0225 0 0" rpy="0 0 0"/>
+      <origin xyz="0.03115 0 0" rpy="0 0 0"/>
       <mass value="14e-3"/>
-      <inertia ixx="758.333333e-9" ixy="0" ixz="0" iyy="2699.666667e-9" iyz="0" izz="2783.666667e-9"/>
+      <inertia ixx="758.333333e-9" ixy="0" ixz="0" iyy="4865.338333e-9" iyz="0" izz="4949.338333e-9"/>
     </inertial>
-    <visual><origin xyz="0.0225 0 0" rpy="0 0 0"/><geometry><box size="0.045 0.019 0.017"/></geometry><material name="phalanx"/></visual>
-    <collision><origin xyz="0.0225 0 0" rpy="0 0 0"/><geometry><box size="0.045 0.019 0.017"/></geometry></collision>
+    <visual><origin xyz="0.03115 0 0" rpy="0 0 0"/><geometry><box size="0.0623 0.019 0.017"/></geometry><material name="phalanx"/></visual>
+    <collision><origin xyz="0.03115 0 0" rpy="0 0 0"/><geometry><box size="0.0623 0.019 0.017"/></geometry></collision>
   </link>
   <joint name="thumb_ip" type="revolute">
     <parent link="thumb_metacarpal"/><child link="thumb_distal"/>
-    <origin xyz="0.045 0 0" rpy="0 0 0"/>
+    <origin xyz="0.0623 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
     <limit lower="0.174533" upper="1.343904" effort="10" velocity="50"/>
     <dynamics damping="0" friction="0"/>
