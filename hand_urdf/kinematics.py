@@ -1,5 +1,9 @@
 """Forward kinematics of ``hand.urdf`` in the palm frame, pure numpy (no pybullet).
 
+The chains of the paper's Fig. 3: each 2nd-5th finger an MCP and a PIP flexion joint (Fig. 3a, Table I
+ranges 15-90 and 15-100 deg), the thumb a CMC rotation for opposition and an IP flexion joint (Fig. 3b,
+Table I: IP 10-77 deg); the thumb's mount is ours (``PalmParams.thumb_*``, issue 9 item 2).
+
 Palm frame (the URDF's ``palm`` link frame): origin at the wrist, x toward the fingers, y radial (the index
 at +y), z dorsal, so the palm faces -z. Every digit is a chain of box phalanges with joint axes +y of their
 link frames; a positive angle flexes toward the link's -z (the planar convention of :mod:`hand_urdf.params`:

@@ -312,12 +312,15 @@ def test_thumb_pinches_finger_pad_to_pad(sim, pinches, finger):
                              finger: (best["mcp"] * DEG, best["pip"] * DEG)}))
     pad = _closest(sim, "thumb_pad", sim["body"], sim["links"][f"{finger}_pad"])
     assert -PENETRATION_MM * 1e-3 <= pad <= PINCH_TOUCH_MM * 1e-3, pad
+    # nor with the palm or any other finger (those rest on their extension stops)
+    others = [l for f in FINGER_NAMES for l in _finger_links(f)]
     for tl in THUMB_LINKS:
-        for other in _finger_links(finger) + (("palm",) if tl != "thumb_metacarpal" else ()):
+        for other in others + (["palm"] if tl != "thumb_metacarpal" else []):
             assert _closest(sim, tl, sim["body"], sim["links"][other]) >= -PENETRATION_MM * 1e-3, (tl, other)
 
 
-@pytest.mark.xfail(strict=True, reason="measured pad-face centre distance 6.7-7.0 mm at normals 153-157 deg: "
+@pytest.mark.xfail(strict=True, reason="measured pad-face centre distance 6.9 mm (index) and 6.3 mm (middle) at normals "
+                   "153 and 156 deg: "
                    "a pad face tilted by 180 - angle deg stands off by about half its length (13-15 mm) times "
                    "sin(tilt) where the faces touch; 3 mm needs normals within ~10 deg of anti-parallel, "
                    "which this thumb (CMC rotation + one IP joint) does not reach")
