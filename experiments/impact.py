@@ -51,6 +51,7 @@ from tqdm import tqdm  # noqa: E402
 from envs.arm import quat_to_matrix  # noqa: E402
 from envs.core import ACTION_SIZE  # noqa: E402
 from envs.hand_grasp import HandGraspEnv  # noqa: E402
+from envs.tasks.hand_grasp import LIFT_OK, TOUCH_N  # noqa: E402
 from hand_urdf.channels import PSF_CHANNELS  # noqa: E402
 from policies.coordinator import HAND_THRESHOLDS, Phase  # noqa: E402
 from policies.state_machine import Thresholds  # noqa: E402
@@ -61,55 +62,66 @@ from .safe_grasp import hand_grasp_config  # noqa: E402  (the opposing thumb's C
 
 NAME = "impact"
 OBJECT = "cylinder_d50_rigid"  # the library's 50 mm PA12-like cylinder (the paper's test cylinder)
+# where the object is held: "table" (grasped where it stands, the host confirms LIFTED without moving the arm,
+# so the hand is in HOLDING with the table under the object) or "air" (lifted 5 cm first, as the paper's
+# hand-held cylinder). Measured on the opposing thumb as committed (effd33e): the 5 cm lift loses the
+# cylinder in every trial tried (the thumb pad pushes ~74 N against ~6 N per finger and the object slides
+# out as the arm accelerates), so the taps are studied on the table
+HOLD_ON = "table"
+LIFT_HEIGHT = {"table": 0.0, "air": 0.05}  # m, the host's lift before it confirms LIFTED
 CONTROL_HZ = 100  # host rate: impact onsets on a 10 ms grid, truth sampled every 10 ms
 GRASP_TIMEOUT_S = 9.0  # s to reach HOLDING (oppose 1.4 s + close 1.3 s + load + 1 s lift, with margin)
 SETTLE_S = 0.5  # s after HOLDING before the quiet hold (the arm's lift has stopped)
 SLOT_S = 1.0  # s per impact: onset in the first half, the window and the recovery after it
 DETECT_WINDOW = 300  # ticks after the impact's onset within which a report counts (as experiments.disturbance)
-MOVE_DEG = 0.5  # deg of Delta(q_mcp + q_pip): a finger moved (0.6 N / 5.44 N/mm = 0.11 mm of tendon,
-# ~0.4 deg at the 16.8 mm MCP moment arm: smaller motions are below the tension threshold by design)
-PULL_MAX_N = 40.0  # N: the pull's ramp stops here (the grasp lets go near 10-20 N)
-PULL_MAX_S = 6.0
+MOVE_DEG = 1.0  # deg of Delta(q_mcp + q_pip): a finger moved (1 deg at the 16.8 mm MCP moment arm is 0.29 mm
+# of tendon, ~1.6 N through the 5.44 N/mm SEA: 2.7x the 0.6 N threshold; the taps also give sub-degree
+# transients of a few ms, which the 10-tick persistence rejects by design)
+PULL_MAX_N = 100.0  # N: the pull's ramp stops here (measured: the power grasp lets go near 40 N)
+PULL_MAX_S = 7.0
 AFTER_RELEASE_S = 0.5
 ULNAR = (PSF_CHANNELS.index("ring"), PSF_CHANNELS.index("little"))
 MIDDLE = PSF_CHANNELS.index("middle")
 FINGERS = tuple(PSF_CHANNELS.index(n) for n in ("index", "middle", "ring", "little"))
 DISTURBANCE_EVENTS = ("FORCED_EXTENSION", "FORCED_FLEXION", "SUPPORT_LOST")
 DIRECTION_EVENTS = {"flexion": ("FORCED_FLEXION", "SUPPORT_LOST"), "extension": ("FORCED_EXTENSION",)}
-# the disturbance constants of the finger-level machine, changed for the whole hand where measured (below);
-# everything else per channel as the hand coordinator's (HAND_THRESHOLDS: the fingers' S_rigid)
-DISTURBANCE = {"support_lost_fraction": 0.6}
+# the disturbance constants of the finger-level machine (hold_settle, dist_extension, dist_flexion,
+# support_lost_fraction, dist_persist): the finger-level defaults serve the hand as measured (report.md), so
+# nothing is changed; everything else per channel as the hand coordinator's (HAND_THRESHOLDS: fingers' S_rigid)
+DISTURBANCE: Dict[str, Any] = {}
 EXPERIMENT_THRESHOLDS: Tuple[Thresholds, ...] = tuple(replace(t, **DISTURBANCE) for t in HAND_THRESHOLDS)
-PLOT_SEED = 0
 
 
 def draw_impact(rng: np.random.Generator) -> Dict[str, float]:
-    """One hammer tap: peak force 10-40 N for 2-4 ms (impulse 0.02-0.16 N s), onset 0.1-0.5 s into its
+    """One hammer tap: peak force 30-100 N for 2-4 ms (impulse 0.06-0.4 N s), onset 0.1-0.5 s into its
     slot, direction at a uniform angle ``phi`` in the plane across the cylinder's axis (0 deg toward the
     palm, 90 deg toward the fingertips, 180 deg away from the palm), struck 36-48 mm from the centre along
     the axis toward the little finger (the 100 mm cylinder's end below the hand).
 
-    Why these ranges: a light hammer tap on a handheld plastic part lasts 1-5 ms (metal on a hard polymer)
-    with peaks of tens of newtons; on the 69 g cylinder held by ~5 N finger forces an impulse of 0.02 N s
-    moves the ulnar fingers by about a degree (above :data:`MOVE_DEG`), while above ~0.2 N s the object
-    is knocked out of the grasp (the paper's strikes alter the object's configuration, they do not eject it).
+    Why these ranges: a hammer tap (a 0.2-0.5 kg head at 0.3-1 m/s) carries 0.06-0.5 N s and its contact
+    with a hard polymer lasts 1-5 ms, so peaks of tens to a hundred newtons. Measured on the power grasp
+    (thumb pad ~78 N, fingers ~9 N on the 69 g cylinder standing on the table): 0.06-0.1 N s moves no ulnar
+    finger by :data:`MOVE_DEG`; 0.2 N s struck away from the palm or toward the wrist (phi 180-300 deg)
+    rotates the cylinder's ulnar end and flexes ring and little by 2-12 deg (Fig. 13b), toward the palm or
+    the fingertips (0-120 deg) the palm and the fingers stop it (< 1 deg).
     """
-    return {"force_N": float(rng.uniform(10.0, 40.0)), "duration_ms": int(rng.integers(2, 5)),
+    return {"force_N": float(rng.uniform(30.0, 100.0)), "duration_ms": int(rng.integers(2, 5)),
             "phi_deg": float(rng.uniform(0.0, 360.0)), "axial_mm": float(rng.uniform(36.0, 48.0)),
             "onset_s": float(rng.uniform(0.1, 0.5))}
 
 
 def draw_pull(rng: np.random.Generator) -> Dict[str, float]:
-    """The release pull: a force ramped at 5-15 N/s (slow against the tap's 10^4 N/s) away from the palm,
+    """The release pull: a force ramped at 15-30 N/s (slow against the tap's 10^4 N/s) away from the palm,
     tilted by +-30 deg toward the fingertips or the wrist, at the object's centre."""
-    return {"rate_N_per_s": float(rng.uniform(5.0, 15.0)), "tilt_deg": float(rng.uniform(-30.0, 30.0))}
+    return {"rate_N_per_s": float(rng.uniform(15.0, 30.0)), "tilt_deg": float(rng.uniform(-30.0, 30.0))}
 
 
 class _Run:
     """One trial's env, controller and per-step records (truth for scoring only)."""
 
     def __init__(self, seed: int, thresholds: Tuple[Thresholds, ...]) -> None:
-        self.ctrl = RuleBasedHandGrasp(grasp="power", thresholds=thresholds, grasp_config=hand_grasp_config())
+        self.ctrl = RuleBasedHandGrasp(grasp="power", thresholds=thresholds, grasp_config=hand_grasp_config(),
+                                       lift_height=LIFT_HEIGHT[HOLD_ON])
         self.env = HandGraspEnv(objects=OBJECT, control_hz=CONTROL_HZ, device_controller=self.ctrl,
                                 randomise=True, sensor_noise=True)
         self.obs, self.info = self.env.reset(seed=seed)
@@ -154,6 +166,11 @@ class _Run:
         return list(self.ctrl.record.hand_events)
 
 
+def _touching(run: _Run) -> int:
+    """How many of the four fingers touch the object (ground-truth contact force > the task's 0.1 N)."""
+    return int(np.sum(run.info["digit_forces"][list(FINGERS)] > TOUCH_N))
+
+
 def _motion(run: _Run, onset: int, end: int) -> np.ndarray:
     """Peak signed Delta(q_mcp + q_pip) [deg] per channel (5,) over the steps ending in (onset, end], from the
     step before the onset (+ flexion)."""
@@ -183,8 +200,9 @@ def score_impact(events: List[Tuple[int, int, str]], onset: int, motion_deg: np.
         m = float(motion_deg[c])
         truth = "flexion" if m >= MOVE_DEG else "extension" if m <= -MOVE_DEG else "none"
         hit = next(((t, e) for t, e in inside if truth != "none" and e in DIRECTION_EVENTS[truth]), None)
-        per[PSF_CHANNELS[c]] = {"motion_deg": m, "truth": truth, "event": hit[1] if hit else (inside[0][1] if inside else None),
-                                "first": inside[0][1] if inside else None, "reports": len(inside),
+        first = inside[0][1] if inside else None
+        per[PSF_CHANNELS[c]] = {"motion_deg": m, "truth": truth, "event": hit[1] if hit else first,
+                                "first": first, "reports": len(inside),
                                 "latency_ms": (hit[0] - onset) if hit else None, "right": hit is not None,
                                 "contradicts": bool(inside) and hit is None}
     ulnar = [per[PSF_CHANNELS[c]] for c in ULNAR]
@@ -199,7 +217,7 @@ def score_impact(events: List[Tuple[int, int, str]], onset: int, motion_deg: np.
 
 def run_trial(args: Tuple[int, int, float, bool]) -> Dict[str, Any]:
     """Grasp, lift, quiet hold, ``n_impacts`` taps, pull-out: one row of the summary."""
-    seed, n_impacts, quiet_s, keep_trace = args
+    seed, n_impacts, quiet_s, keep_trace = args  # keep_trace: the measured tension for the figure
     rng = np.random.default_rng(20_000 + seed)
     impacts = [draw_impact(rng) for _ in range(n_impacts)]
     pull = draw_pull(rng)
@@ -210,18 +228,27 @@ def run_trial(args: Tuple[int, int, float, bool]) -> Dict[str, Any]:
     row: Dict[str, Any] = {"seed": seed, "object": OBJECT, "hand_events_grasp": run.hand_events()}
     if run.ctrl.phase != Phase.HOLDING:
         row.update(grasped=False, failure=run.failure, final_phase=Phase(run.ctrl.phase).name)
+        run.env.close()
         return row
     holding_tick = run.tick
-    row.update(grasped=True, holding_tick=holding_tick, lift_m=float(run.info["lift"]),
-               hold_forces_N=run.info["digit_forces"], estimates_rigid=[int(e.rigid) for e in run.ctrl.estimates()],
-               hold_baseline_N=[float(e.hold_baseline) for e in run.ctrl.estimates()])
     ready = next((t for t, e, _ in run.hand_events() if e == "READY"), holding_tick)
     run.run_for(SETTLE_S)
+    # held: at least three fingers touch it, and in the air the task's 45 mm of the 5 cm lift (an object that
+    # slipped out during the lift is not held)
+    held = run.failure is None and _touching(run) >= 3 and (HOLD_ON == "table" or run.info["lift"] >= LIFT_OK)
+    row.update(grasped=held, holding_tick=holding_tick, lift_m=float(run.info["lift"]),
+               hold_forces_N=run.info["digit_forces"], estimates_rigid=[int(e.rigid) for e in run.ctrl.estimates()],
+               hold_baseline_N=[float(e.hold_baseline) for e in run.ctrl.estimates()],
+               lift_events=[x for x in run.events() if x[0] >= ready])
+    if not held:
+        row.update(failure=run.failure or "not lifted", final_phase=Phase(run.ctrl.phase).name,
+                   finger_events=run.events(), hand_events=run.hand_events())
+        run.env.close()
+        return row
     quiet0 = run.tick
     run.run_for(quiet_s)
     quiet1 = run.tick
     ev = run.events()
-    row["lift_events"] = [x for x in ev if ready <= x[0] < quiet0]
     row["quiet"] = {"start_tick": quiet0, "end_tick": quiet1, "seconds": (quiet1 - quiet0) * 1e-3,
                     "events": [x for x in ev if quiet0 <= x[0] < quiet1]}
     # ---- hammer taps
@@ -229,7 +256,7 @@ def run_trial(args: Tuple[int, int, float, bool]) -> Dict[str, Any]:
     for imp in impacts:
         slot0 = run.tick
         run.run_for(imp["onset_s"])
-        if run.failure is not None or run.info["lift"] < 0.02:
+        if run.failure is not None or _touching(run) < 3:
             break  # the object has gone (an earlier tap knocked it out): no more taps on it
         r = run.palm_axes()
         phi = np.radians(imp["phi_deg"])
@@ -241,7 +268,7 @@ def run_trial(args: Tuple[int, int, float, bool]) -> Dict[str, Any]:
         motion = _motion(run, onset, onset + DETECT_WINDOW)
         sc = score_impact(run.events(), onset, motion)
         rows.append({**imp, "onset_tick": onset, "impulse_Ns": imp["force_N"] * imp["duration_ms"] * 1e-3,
-                     "motion_deg": motion, "object_kept": bool(run.info["lift"] >= 0.02), **sc})
+                     "motion_deg": motion, "object_kept": _touching(run) >= 3, **sc})
     row["impacts"] = rows
     windows = [(x["onset_tick"], x["onset_tick"] + DETECT_WINDOW) for x in rows]
     imp0 = quiet1
@@ -249,7 +276,7 @@ def run_trial(args: Tuple[int, int, float, bool]) -> Dict[str, Any]:
     row["unexplained_events"] = [x for x in run.events() if imp0 <= x[0] < imp1
                                  and not any(a <= x[0] <= b for a, b in windows)]
     # ---- release by a pull
-    row["release"] = _pull(run, pull) if run.failure is None and run.info["lift"] >= 0.02 else None
+    row["release"] = _pull(run, pull) if run.failure is None and _touching(run) >= 3 else None
     row["failure"] = run.failure
     row["hand_events"] = run.hand_events()
     row["finger_events"] = run.events()
@@ -274,7 +301,7 @@ def _pull(run: _Run, pull: Dict[str, float]) -> Dict[str, Any]:
         if not run.step():
             break
         n += 1
-        if float(np.max(run.info["digit_forces"][list(FINGERS)])) < 0.1:
+        if _touching(run) == 0:
             released = run.tick
     force_at_release = min(PULL_MAX_N, pull["rate_N_per_s"] * (run.tick - start) * 1e-3)
     run.run_for(AFTER_RELEASE_S)
@@ -349,7 +376,7 @@ def summarise(rows: List[Dict[str, Any]], quick: bool) -> Dict[str, Any]:
     quiet_s = sum(r["quiet"]["seconds"] for r in held)
     quiet_n = sum(len(r["quiet"]["events"]) for r in held)
     rel = [r["release"] for r in held if r["release"] is not None]
-    lat = [i["latency_ms"] for i in imps if i["latency_ms"] is not None]
+    lat = [i["latency_ms"] for i in moved if i["latency_ms"] is not None]
     rate = lambda xs: float(np.mean(xs)) if xs else None  # noqa: E731
     by_truth = {}
     for name in ("ring", "little", "middle"):
@@ -358,7 +385,8 @@ def summarise(rows: List[Dict[str, Any]], quick: bool) -> Dict[str, Any]:
             by_truth[f"{name}_{truth}"] = {"n": len(sel), "right": rate([f["right"] for f in sel]),
                                            "reported": rate([f["event"] is not None for f in sel])}
     s = {
-        "experiment": NAME, "quick": quick, "object": OBJECT, "held": "lifted 5 cm, in the air (phase HOLDING)",
+        "experiment": NAME, "quick": quick, "object": OBJECT, "held": {"table": "on the table where it stood (phase HOLDING, no lift)",
+                                                         "air": "lifted 5 cm, in the air (phase HOLDING)"}[HOLD_ON],
         "paper": PAPER["impact_fig13"],
         "trials": len(rows), "trials_grasped": len(held),
         "impacts": len(imps),
@@ -439,13 +467,15 @@ def report(s: Dict[str, Any]) -> str:
 def main() -> Dict[str, Any]:
     args = parse_args(NAME, "hammer impacts and release on a grasped cylinder")
     directory = out_dir(args.out, NAME)
-    n_trials, n_impacts, quiet_s = (2, 2, 1.5) if args.quick else (36, 4, 6.0)
-    jobs = [(s, n_impacts, quiet_s, s == PLOT_SEED) for s in range(n_trials)]
+    n_trials, n_impacts, quiet_s = (2, 3, 1.5) if args.quick else (20, 4, 10.0)
+    jobs = [(s, n_impacts, quiet_s, True) for s in range(n_trials)]
     with ProcessPoolExecutor(max_workers=2) as pool:
         rows: List[Dict[str, Any]] = list(tqdm(pool.map(run_trial, jobs), total=len(jobs), desc="trials"))
     summary = summarise(rows, args.quick)
     write_summary(directory, summary)
-    traced = next((r for r in rows if "trace" in r), None)
+    # the figure: the first trial (by seed) that went through taps and a pull-out, else any traced one
+    traced = next((r for r in rows if "trace" in r and r["impacts"] and r["release"]),
+                  next((r for r in rows if "trace" in r), None))
     if traced is not None:
         plot(traced, directory / "impact.png")
     text = report(summary)
