@@ -61,10 +61,11 @@ CONTROLLERS: Dict[str, Tuple[Thresholds, ...]] = {
     "naive": tuple(replace(t, halt_on_soft=False, target_tension=40.0) for t in HAND_THRESHOLDS),  # squeeze to 40 N
 }
 TRIALS_FULL = 20
-# quick: a soft object whose damage threshold lies above the force at which the rigidity evaluation halts
-# its fingers (the tests' object), and one more
+# quick: the soft object whose damage threshold (15 N per contact) lies above the fingertip force at which
+# the rigidity evaluation halts a finger (~4 N: 20 N of tendon tension above the distal contact at the
+# ~0.17 N/N distal-only tip-force ratio), grasped sideways, and one top-grasped tripod object
 SOFT_SAFE_OBJECT = "ketchup_bottle"
-QUICK_OBJECTS = ("ketchup_bottle", "paper_cup")
+QUICK_OBJECTS = ("ketchup_bottle", "tofu")
 # thumb CMC opposition targets [deg] of the opposing thumb (GraspConfig's defaults are 90 / 70 deg)
 CMC_TARGET_DEG = {"power": 90.0, "tripod": 70.0}
 
