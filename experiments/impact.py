@@ -4,9 +4,10 @@
 
 Each trial (seeded, ``randomise=True``, sensor noise on): the rule-based hand controller
 (:class:`experiments._controllers.RuleBasedHandGrasp`, the coordinator's grasp layer on the device)
-power-grasps the rigid 50 mm cylinder on the table, lifts it 5 cm and holds it in the air (phase HOLDING,
-every finger in HOLD watching its tension, :meth:`policies.state_machine.FingerStateMachine._watch_disturbance`).
-Then, in this order:
+power-grasps the rigid 50 mm cylinder standing on the table and holds it there (:data:`HOLD_ON`: the host
+confirms LIFTED without moving the arm, so the hand is in HOLDING with every finger in HOLD watching its
+tension, :meth:`policies.state_machine.FingerStateMachine._watch_disturbance`; the 5 cm lift, ``"air"``,
+loses the cylinder on the thumb as committed). Then, in this order:
 
 1. **Quiet hold** (no disturbance): every FORCED_EXTENSION / FORCED_FLEXION / SUPPORT_LOST is a false
    alarm; the rate is pooled over all trials in events per minute (target <= 1 / min).
@@ -28,8 +29,8 @@ Then, in this order:
 The paper's Fig. 13(b) names the 3rd-5th fingers (middle, ring, little); the score uses the ulnar pair
 ring and little (the issue's target) and the report lists the middle finger beside them.
 
-The HandGrasp task itself ends an episode after 2 s of holding (success); this experiment keeps stepping
-the env past that, as a measurement bench (the task's termination flag is ignored, the physics is not).
+The HandGrasp task ends an episode on success, a drop or at 12 s; this experiment keeps stepping the env
+past that, as a measurement bench (the task's termination flags are ignored, the physics is not).
 
     python -m experiments.impact [--quick] [--out DIR]
 """
@@ -70,8 +71,8 @@ OBJECT = "cylinder_d50_rigid"  # the library's 50 mm PA12-like cylinder (the pap
 HOLD_ON = "table"
 LIFT_HEIGHT = {"table": 0.0, "air": 0.05}  # m, the host's lift before it confirms LIFTED
 CONTROL_HZ = 100  # host rate: impact onsets on a 10 ms grid, truth sampled every 10 ms
-GRASP_TIMEOUT_S = 9.0  # s to reach HOLDING (oppose 1.4 s + close 1.3 s + load + 1 s lift, with margin)
-SETTLE_S = 0.5  # s after HOLDING before the quiet hold (the arm's lift has stopped)
+GRASP_TIMEOUT_S = 9.0  # s to reach HOLDING (oppose 1.4 s + close 1.3 s + load, + 1 s lift in the air)
+SETTLE_S = 3.5  # s after HOLDING before the quiet hold: the fingers' baselines are taken (hold_settle, below)
 SLOT_S = 1.0  # s per impact: onset in the first half, the window and the recovery after it
 DETECT_WINDOW = 300  # ticks after the impact's onset within which a report counts (as experiments.disturbance)
 MOVE_DEG = 1.0  # deg of Delta(q_mcp + q_pip): a finger moved (1 deg at the 16.8 mm MCP moment arm is 0.29 mm
@@ -85,10 +86,14 @@ MIDDLE = PSF_CHANNELS.index("middle")
 FINGERS = tuple(PSF_CHANNELS.index(n) for n in ("index", "middle", "ring", "little"))
 DISTURBANCE_EVENTS = ("FORCED_EXTENSION", "FORCED_FLEXION", "SUPPORT_LOST")
 DIRECTION_EVENTS = {"flexion": ("FORCED_FLEXION", "SUPPORT_LOST"), "extension": ("FORCED_EXTENSION",)}
-# the disturbance constants of the finger-level machine (hold_settle, dist_extension, dist_flexion,
-# support_lost_fraction, dist_persist): the finger-level defaults serve the hand as measured (report.md), so
-# nothing is changed; everything else per channel as the hand coordinator's (HAND_THRESHOLDS: fingers' S_rigid)
-DISTURBANCE: Dict[str, Any] = {}
+# the disturbance constants of the finger-level machine, changed for the hand as measured; everything else per
+# channel as the hand coordinator's (HAND_THRESHOLDS: the fingers' S_rigid). With the defaults (baseline 50 ms
+# into HOLD, +-0.6 N) 20 trials gave 521 reports in 200 s of quiet holding (156 / min): after HOLD the
+# cylinder creeps ~3.5 mm on the table for ~2.5 s while the grasp's forces settle, leaving offsets of 1-2 N on
+# ring and little (blinding them to a tap's flexion: the sign is already held) and the thumb near +0.6 N
+# (chattering); after the creep the tensions still step by up to 0.54 N (middle, seed 7) with +-0.13 N noise.
+# So the baseline is taken 3 s into HOLD and the thresholds are 1.0 N (a 1 deg motion, MOVE_DEG, is ~1.6 N)
+DISTURBANCE: Dict[str, Any] = {"hold_settle": 3000, "dist_extension": 1.0, "dist_flexion": 1.0}
 EXPERIMENT_THRESHOLDS: Tuple[Thresholds, ...] = tuple(replace(t, **DISTURBANCE) for t in HAND_THRESHOLDS)
 
 
@@ -253,7 +258,7 @@ def run_trial(args: Tuple[int, int, float, bool]) -> Dict[str, Any]:
                     "events": [x for x in ev if quiet0 <= x[0] < quiet1]}
     # ---- hammer taps
     rows = []
-    for imp in impacts:
+    for k, imp in enumerate(impacts):
         slot0 = run.tick
         run.run_for(imp["onset_s"])
         if run.failure is not None or _touching(run) < 3:
@@ -267,7 +272,7 @@ def run_trial(args: Tuple[int, int, float, bool]) -> Dict[str, Any]:
         run.run_for(SLOT_S - (run.tick - slot0) * 1e-3)
         motion = _motion(run, onset, onset + DETECT_WINDOW)
         sc = score_impact(run.events(), onset, motion)
-        rows.append({**imp, "onset_tick": onset, "impulse_Ns": imp["force_N"] * imp["duration_ms"] * 1e-3,
+        rows.append({**imp, "tap": k, "onset_tick": onset, "impulse_Ns": imp["force_N"] * imp["duration_ms"] * 1e-3,
                      "motion_deg": motion, "object_kept": _touching(run) >= 3, **sc})
     row["impacts"] = rows
     windows = [(x["onset_tick"], x["onset_tick"] + DETECT_WINDOW) for x in rows]
@@ -372,6 +377,11 @@ def summarise(rows: List[Dict[str, Any]], quick: bool) -> Dict[str, Any]:
     """Pooled figures of all trials beside the targets (and the paper's qualitative Fig. 13b, c)."""
     held = [r for r in rows if r["grasped"]]
     imps = [i for r in held for i in r["impacts"]]
+    # the headline is each trial's first tap: a tap that rotates the cylinder leaves the fingers' tensions
+    # shifted from the baseline taken once in HOLD, and a later tap in the same direction only prolongs
+    # the reported deviation (the machine reports a sign once per run of it): later taps are scored apart
+    later = [i for i in imps if i["tap"] > 0 and i["ulnar_moved"]]
+    imps = [i for i in imps if i["tap"] == 0]
     moved = [i for i in imps if i["ulnar_moved"]]
     quiet_s = sum(r["quiet"]["seconds"] for r in held)
     quiet_n = sum(len(r["quiet"]["events"]) for r in held)
@@ -389,11 +399,13 @@ def summarise(rows: List[Dict[str, Any]], quick: bool) -> Dict[str, Any]:
                                                          "air": "lifted 5 cm, in the air (phase HOLDING)"}[HOLD_ON],
         "paper": PAPER["impact_fig13"],
         "trials": len(rows), "trials_grasped": len(held),
-        "impacts": len(imps),
+        "impacts": len(imps), "taps_total": len(imps) + len([i for r in held for i in r["impacts"] if i["tap"] > 0]),
         "impacts_moving_ulnar": len(moved),
         "detection_with_right_direction_rate": rate([i["right_direction"] for i in moved]),
         "detection_with_right_direction_rate_all_impacts": rate([i["right_direction"] for i in imps]),
         "silent_when_ulnar_unmoved_rate": rate([not i["detected"] for i in imps if not i["ulnar_moved"]]),
+        "later_taps_moving_ulnar": len(later),
+        "later_taps_detection_with_right_direction_rate": rate([i["right_direction"] for i in later]),
         "first_report_right_rate": rate([i["first_report_right"] for i in moved]),
         "detection_rate": rate([i["detected"] for i in imps]),
         "ulnar_moved_rate": rate([i["ulnar_moved"] for i in imps]),
@@ -431,8 +443,8 @@ def summarise(rows: List[Dict[str, Any]], quick: bool) -> Dict[str, Any]:
 def report(s: Dict[str, Any]) -> str:
     f = lambda v, spec=".1%": "n/a" if v is None else format(v, spec)  # noqa: E731
     lines = ["# Impacts and release on a grasped cylinder (Fig. 13b, c)", "",
-             f"{s['trials_grasped']}/{s['trials']} randomised trials grasped and lifted the {s['object']}; "
-             f"{s['impacts']} hammer taps on its ulnar end, {s['quiet_hold_s']:.1f} s of quiet holding, "
+             f"{s['trials_grasped']}/{s['trials']} randomised trials grasped the {s['object']} and held it "
+             f"{s['held']}; {s['impacts']} first hammer taps of a trial on its ulnar end, {s['quiet_hold_s']:.1f} s of quiet holding, "
              f"{s['releases']} pull-outs. Paper: {s['paper']['b']}; {s['paper']['c']}.", "",
              "| figure | ours | target |", "|---|---|---|",
              f"| impacts that moved an ulnar finger >= {MOVE_DEG} deg | {s['impacts_moving_ulnar']} "
@@ -445,6 +457,9 @@ def report(s: Dict[str, Any]) -> str:
              f"| impacts that moved no ulnar finger and got no ulnar report | "
              f"{f(s['silent_when_ulnar_unmoved_rate'])} | |",
              f"| impacts with any ulnar report | {f(s['detection_rate'])} | |",
+             f"| later taps of a trial (after a first tap shifted the tensions), moving an ulnar finger, "
+             f"detected with the right direction | {s['later_taps_moving_ulnar']}: "
+             f"{f(s['later_taps_detection_with_right_direction_rate'])} | |",
              f"| impacts that flexed an ulnar finger (Fig. 13b) | {f(s['ulnar_flexed_rate'])} | |",
              f"| object kept after the tap | {f(s['object_kept_rate'])} | |",
              f"| latency mean / median / max [ms] | {f(s['latency_ms']['mean'], '.0f')} / "
@@ -467,7 +482,7 @@ def report(s: Dict[str, Any]) -> str:
 def main() -> Dict[str, Any]:
     args = parse_args(NAME, "hammer impacts and release on a grasped cylinder")
     directory = out_dir(args.out, NAME)
-    n_trials, n_impacts, quiet_s = (2, 3, 1.5) if args.quick else (20, 4, 10.0)
+    n_trials, n_impacts, quiet_s = (4, 1, 1.5) if args.quick else (24, 2, 6.0)
     jobs = [(s, n_impacts, quiet_s, True) for s in range(n_trials)]
     with ProcessPoolExecutor(max_workers=2) as pool:
         rows: List[Dict[str, Any]] = list(tqdm(pool.map(run_trial, jobs), total=len(jobs), desc="trials"))

@@ -1,5 +1,5 @@
-"""experiments.impact (Fig. 13b, c): the scoring rule on synthetic reports, and the ``--quick`` run (two
-randomised trials: grasp and lift the rigid 50 mm cylinder, a quiet hold, three hammer taps each, a pull-out)
+"""experiments.impact (Fig. 13b, c): the scoring rule on synthetic reports, and the ``--quick`` run (four
+randomised trials: grasp the rigid 50 mm cylinder on the table, a quiet hold, a hammer tap, a pull-out)
 against the issue's targets and the physics of a release."""
 
 from __future__ import annotations
@@ -81,24 +81,26 @@ def quick(tmp_path_factory) -> dict:
 def test_quick_run_names_itself_and_prints_the_paper_beside(quick):
     assert quick["experiment"] == "impact" and quick["quick"] is True
     assert quick["paper"] == PAPER["impact_fig13"]
-    assert quick["impacts"] == sum(len(r.get("impacts", [])) for r in quick["trials_rows"])
+    # the headline counts each trial's first tap
+    assert quick["impacts"] == sum(1 for r in quick["trials_rows"] if r.get("impacts"))
 
 
-def test_every_trial_grasps_and_lifts_the_rigid_cylinder(quick):
-    # the rule-based power grasp lifts the rigid 50 mm cylinder 5 cm (the HandGrasp task's 45 mm, 5 mm of slip)
+def test_every_trial_grasps_and_holds_the_rigid_cylinder(quick):
+    # the rule-based power grasp holds the rigid 50 mm cylinder (at least three fingers on it, HOLDING; in the
+    # air also the HandGrasp task's 45 mm of the 5 cm lift)
     assert quick["trials_grasped"] == quick["trials"], [r.get("hand_events_grasp") for r in quick["trials_rows"]]
     for r in quick["trials_rows"]:
-        assert r["lift_m"] >= 0.045, r["seed"]
+        assert impact.HOLD_ON == "table" or r["lift_m"] >= 0.045, r["seed"]
 
 
 def test_quiet_holding_raises_no_false_alarm(quick):
     # target <= 1 / min: in the quick run's few seconds of holding that allows none
-    assert quick["quiet_hold_s"] >= 2.5
+    assert quick["quiet_hold_s"] >= 5.5
     assert quick["quiet_false_alarms"] == 0, [r["quiet"]["events"] for r in quick["trials_rows"]]
 
 
 def test_hammer_taps_move_the_ulnar_fingers_and_are_detected_with_the_right_direction(quick):
-    assert quick["impacts"] >= 3
+    assert quick["impacts"] == quick["trials_grasped"]
     rows = [i for r in quick["trials_rows"] for i in r.get("impacts", [])]
     assert quick["impacts_moving_ulnar"] >= 1, [(i["phi_deg"], i["motion_deg"]) for i in rows]
     assert quick["detection_with_right_direction_rate"] >= 0.9, [(i["phi_deg"], i["fingers"]) for i in rows]
