@@ -32,7 +32,7 @@ class HandGraspEnv(TendonHandEnv):
     """
 
     def __init__(self, objects: str | Sequence[str] = "blind_grasp", jitter: float = 0.005,
-                 approach_gap: float = 0.005, control_hz: int = 50,
+                 approach_gap: float = 0.008, control_hz: int = 50,
                  device_controller: Optional[DeviceController] = None, observation: str = "calibrated",
                  preload: str = "late_pip", sensor_noise: bool = True, randomise: bool = False,
                  routing_friction: float = 0.0, hand: HandParams = DEFAULT_HAND, bank_backend: str = "c",

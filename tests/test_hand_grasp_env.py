@@ -126,11 +126,11 @@ def test_cmc_duty_turns_the_thumb_at_its_worm_drive_speed_and_the_encoder_follow
     obs, _ = env.reset(seed=0)
     a = np.zeros(ACTION_SIZE, np.float32)
     a[5] = 1.0
-    for _ in range(25):  # 0.5 s
+    for _ in range(15):  # 0.3 s: 20 deg, before the opposing thumb meets the object (~22 deg)
         obs, *_, info = env.step(a)
     speed = env.hand.params.thumb.cmc_speed
-    # 0.5 s at full speed after the 10 ms motor lag: 1.2 rad/s * (0.5 - 0.01) s
-    assert obs["thumb_rotation"][0] == pytest.approx(speed * 0.49, abs=0.01)
+    # 0.3 s at full speed after the 10 ms motor lag: 1.2 rad/s * (0.3 - 0.01) s
+    assert obs["thumb_rotation"][0] == pytest.approx(speed * 0.29, abs=0.01)
     assert info["cmc_angle"] == pytest.approx(float(obs["thumb_rotation"][0]), abs=0.01)
 
 

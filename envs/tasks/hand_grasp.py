@@ -11,9 +11,9 @@ per axis), its yaw random for non-round objects. The hand starts at the *grasp p
   mid-height (at least 45 mm above the table so that the little finger clears it);
 * ``top`` (shorter objects): palm horizontal above the object, palmar side down, thumb side away from the arm.
 
-The object's axis is level with the MCP axes (as on the paper's adaptive bench, where the 50 mm cylinder's
-centre is 0-6 mm from the MCP along the finger and 40-46 mm palmar) and its surface ``approach_gap`` (5 mm)
-off the palmar surface.
+The object's axis sits in front of the proximal phalanges (palm x 140 mm for a 50 mm object, +2.5 mm per
+10 mm of diameter: :func:`power_grasp_x`, from the opposed thumb's joint-space search) and its surface
+``approach_gap`` (8 mm) off the palmar surface.
 
 **Reward** per step (ground truth, evaluation-side only):
 
@@ -79,6 +79,20 @@ def _quat(r: np.ndarray) -> Tuple[float, float, float, float]:
     return tuple(q)  # type: ignore[return-value]
 
 
+# Where the object's axis sits along the palm for a power grasp, from the opposed thumb's joint-space search
+# (tests/test_thumb_opposition.py, search_power_grasp): the best-margin grasps put a 50 mm cylinder at palm
+# x = 140 mm, a 70 mm one at 145 mm, spheres of 50 / 80 mm at 135 / 150 mm, all 8 mm off the palmar face,
+# with the fingers touching near MCP 16-35 deg and the thumb opposing at CMC 65-95 deg.
+POWER_X = 0.140  # m, palm-frame x of a 50 mm object's axis
+POWER_X_PER_DIAMETER = 0.25  # m/m: farther out for larger objects (145 mm at 70 mm diameter)
+
+
+def power_grasp_x(size: Sequence[float]) -> float:
+    """Palm-frame x [m] of the object's centre in the grasp pose, from its extent across the approach."""
+    width = float(min(size[0], size[1])) if size[2] >= 0.07 else float(size[2])
+    return POWER_X + POWER_X_PER_DIAMETER * (width - 0.05)
+
+
 def grasp_pose(centre: Sequence[float], size: Sequence[float], palm_x: float, palm_half_thickness: float,
                approach_gap: float) -> Tuple[np.ndarray, Tuple[float, float, float, float], str]:
     """World palm-frame pose (origin at the wrist, x toward the fingers, z dorsal) from which the hand
@@ -120,7 +134,7 @@ class HandGraspTask:
     max_seconds = 12.0
 
     def __init__(self, objects: str | Sequence[str] = "blind_grasp", jitter: float = 0.005,
-                 approach_gap: float = 0.005, object_xy: Sequence[float] = OBJECT_XY) -> None:
+                 approach_gap: float = 0.008, object_xy: Sequence[float] = OBJECT_XY) -> None:
         library = lib.default_library()
         if isinstance(objects, str):
             if objects == "all":
@@ -168,8 +182,8 @@ class HandGraspTask:
         lo, hi = self._aabb()
         centre = (lo + hi) / 2.0
         palm = hand.params.palm
-        mcp_mid = float(np.mean(palm.mcp_x))
-        pos, orn, kind = grasp_pose(centre, hi - lo, mcp_mid, palm.thickness / 2.0, self.approach_gap)
+        size = hi - lo
+        pos, orn, kind = grasp_pose(centre, size, power_grasp_x(size), palm.thickness / 2.0, self.approach_gap)
         self.grasp_kind = kind
         rot = np.asarray(c.getMatrixFromQuaternion(orn)).reshape(3, 3)
         arm.ik_reset(pos + rot @ arm.tcp_offset, orn)
