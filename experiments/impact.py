@@ -32,6 +32,15 @@ ring and little (the issue's target) and the report lists the middle finger besi
 The HandGrasp task ends an episode on success, a drop or at 12 s; this experiment keeps stepping the env
 past that, as a measurement bench (the task's termination flags are ignored, the physics is not).
 
+Measured (full run, 24 trials, thumb as of effd33e): every trial grasped and held the cylinder; 21 of 24
+first taps moved an ulnar finger >= 1 deg (16 flexed one, Fig. 13b), 47.6 % of those detected with the right
+direction (target 90 %; later taps 47.6 % too); quiet holding 378 reports in 144 s (157 / min, target
+<= 1 / min): on the table the grasp keeps creeping (the thumb pad's ~78 N against ~9 N per finger) and
+the tensions wander across the +-1 N band; every one of 23 pull-outs was released at the pull and
+detected (DROPPED 1 ms before to 21 ms after the last finger contact, median 11 ms). Misses: a tap can flex
+ring or little by 1-4 deg (joint sum) while its tension moves by less than 1 N (the underactuated finger
+reconfigures around the object: MCP and PIP move in opposite senses).
+
     python -m experiments.impact [--quick] [--out DIR]
 """
 
