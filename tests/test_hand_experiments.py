@@ -81,7 +81,8 @@ def test_the_two_controllers_are_the_same_run_until_the_rigidity_evaluation_halt
 
 GRASP_FAILS = ("measured with the opposing thumb of effd33e: the grasp fails before any finger loads a soft "
                "object: sideways, the thumb's CMC swing (worm drive, position loop to 90 deg) passes through the "
-               "object's volume and crushes it in OPPOSE (ketchup bottle 276 N, paper cup 4.1 N at CMC 28 deg); "
+               "object's volume and crushes it in OPPOSE (paper cup 4.1 N at 0.41 s, CMC 28 deg); the 180 mm ketchup "
+               "bottle already holds the thumb at CMC 0 inside it at reset (276 N on the first tick); "
                "top-grasped (tofu), the same swing drives the thumb's distal phalanx into the table (193 N), the thumb "
                "IP reads UNSTABLE (lost) and the grasp ABORTS; index and middle pads touch the table")
 
