@@ -1,5 +1,5 @@
 """The firmware's grasp layer against its golden model on hand traces recorded from HandGrasp-v0
-(tests/golden/make_hand_golden.py): identical hand and finger events at identical ticks, phases, lift
+(tests/golden/hand/make_hand_golden.py): identical hand and finger events at identical ticks, phases, lift
 flags, per-finger commands, float32 duties (bits) and estimates (bits)."""
 
 from __future__ import annotations
@@ -14,12 +14,12 @@ from firmware_port.fsm import FirmwareHandCoordinator
 from policies.coordinator import HAND_THRESHOLDS, HandCoordinator, HandEvent, load_grasp_trace, replay_grasp
 from policies.reference_tables import channel_tables
 
-GOLDEN = Path(__file__).resolve().parent / "golden"
-TRACES = sorted(GOLDEN.glob("hand_*.npz"))
+GOLDEN = Path(__file__).resolve().parent / "golden" / "hand"
+TRACES = sorted(GOLDEN.glob("*.npz"))
 _LIFTED = (HandEvent.GRASP_STARTED, HandEvent.OPPOSED, HandEvent.ALL_CONTACT, HandEvent.READY,
            HandEvent.LIFT_CONFIRMED)
-EXPECTED = {"hand_power_rigid": _LIFTED, "hand_power_soft": _LIFTED,
-            "hand_tripod_sphere": (HandEvent.GRASP_STARTED, HandEvent.OPPOSED, HandEvent.ABORTED, HandEvent.RELEASED)}
+EXPECTED = {"power_rigid": _LIFTED, "power_soft": _LIFTED,
+            "tripod_sphere": (HandEvent.GRASP_STARTED, HandEvent.OPPOSED, HandEvent.ABORTED, HandEvent.RELEASED)}
 
 
 @functools.lru_cache(maxsize=None)
@@ -36,7 +36,7 @@ def _device_config(path: Path):
 
 
 def test_the_hand_traces_exist():
-    assert sorted(p.stem for p in TRACES) == sorted(EXPECTED), "run tests/golden/make_hand_golden.py"
+    assert sorted(p.stem for p in TRACES) == sorted(EXPECTED), "run tests/golden/hand/make_hand_golden.py"
 
 
 @pytest.mark.parametrize("path", TRACES, ids=[p.stem for p in TRACES])

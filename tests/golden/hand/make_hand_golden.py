@@ -1,8 +1,9 @@
-"""Regenerate the hand traces of tests/test_hand_parity.py: HandGrasp-v0 episodes driven by the rule-based
+"""Regenerate the hand traces of tests/test_hand_parity.py (tests/golden/hand/*.npz, kept apart from the
+finger traces of tests/test_firmware_parity.py): HandGrasp-v0 episodes driven by the rule-based
 grasp (the Python grasp layer on the device, the host lifting), stored as the raw per-tick stream the
 device saw (ADC codes, SEA encoder counts, CMC encoder count, the host's hand command):
 
-    .venv/bin/python tests/golden/make_hand_golden.py
+    .venv/bin/python tests/golden/hand/make_hand_golden.py
 
 A rigid cylinder (power grasp, lifted and held), a soft one (power grasp, soft halts) and a sphere on its
 support (tripod pinch). The parity test replays each trace through the Python golden model and the C
@@ -18,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parents[1]))
+sys.path.insert(0, str(HERE.parents[2]))
 
 import gymnasium as gym  # noqa: E402
 
@@ -26,9 +27,9 @@ import envs  # noqa: E402,F401
 from experiments._controllers import RuleBasedHandGrasp, run_episode  # noqa: E402
 from policies.coordinator import HAND_THRESHOLDS  # noqa: E402
 
-CASES = (("hand_power_rigid", "cylinder_d50_rigid", "power"),
-         ("hand_power_soft", "sphere_d80_soft12", "power"),
-         ("hand_tripod_sphere", "sphere_d50_rigid", "tripod"))
+CASES = (("power_rigid", "cylinder_d50_rigid", "power"),
+         ("power_soft", "sphere_d80_soft12", "power"),
+         ("tripod_sphere", "sphere_d50_rigid", "tripod"))
 MAX_STEPS = 350  # 7 s at 50 Hz: opposition, closing, loading, lift and part of the hold
 
 
