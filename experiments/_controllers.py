@@ -25,12 +25,15 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy as np
 
 from envs.core import ACTION_LINEAR, ACTION_SIZE, TickReading
-from policies.coordinator import GraspConfig, HandCommand, HandCoordinator, HandEvent, Phase
+from envs.tasks.hand_grasp import DESCENT
+from policies.coordinator import GraspConfig, GraspType, HandCommand, HandCoordinator, HandEvent, Phase
 from hand_urdf.arm import palm_pose
 from policies.reference_tables import channel_tables
 from policies.state_machine import Thresholds
 
 GRASPS = {"power": HandCommand.GRASP_POWER, "tripod": HandCommand.GRASP_TRIPOD}
+GRASP_TYPES = {"power": GraspType.POWER, "tripod": GraspType.TRIPOD}
+SETTLE_STEPS = 10  # host steps waited after the descent before the grasp command (0.2 s at 50 Hz)
 _TABLES: Dict[str, list] = {}
 
 
@@ -83,7 +86,8 @@ class RuleBasedHandGrasp:
 
     def __init__(self, grasp: str = "power", firmware: bool = False, thresholds: Thresholds = Thresholds(),
                  grasp_config: GraspConfig = GraspConfig(), lift_height: float = 0.05, lift_speed: float = 0.05,
-                 ee_speed: float = 0.1, record: bool = True) -> None:
+                 ee_speed: float = 0.1, record: bool = True, descent: float = DESCENT,
+                 descent_speed: float = 0.1) -> None:
         if grasp not in GRASPS:
             raise ValueError(f"grasp must be one of {list(GRASPS)}, got {grasp!r}")
         if not 0.0 < lift_speed <= ee_speed:
@@ -96,6 +100,10 @@ class RuleBasedHandGrasp:
         self.lift_speed = float(lift_speed)
         self.ee_speed = float(ee_speed)
         self.record_on = record
+        self.descent = float(descent)
+        self.descent_speed = float(descent_speed)
+        if not 0.0 < self.descent_speed <= ee_speed:
+            raise ValueError(f"descent_speed must be in (0, ee_speed = {ee_speed}] m/s, got {descent_speed}")
         self.coordinator: Any = None
         self.orientation = "sideways"
 
@@ -105,7 +113,11 @@ class RuleBasedHandGrasp:
         # is held (its reference tables are computed for that gravity direction: R_hand of eq. (5))
         self.calibration = calibration
         self.coordinator = None
-        self._command = GRASPS[self.grasp]
+        self._command = HandCommand.NONE  # the host sends the grasp command once the hand is in place
+        self._sent = False
+        self.descended = 0.0
+        self._settle = 0
+        self.opposing = True
         self.lift = False
         self.phase = Phase.IDLE
         self.lifted = 0.0  # host: how far it has raised the arm [m]
@@ -125,22 +137,34 @@ class RuleBasedHandGrasp:
         if self.coordinator is None:
             self._configure()
         cmd = self._command
+        if not self._sent and cmd == HandCommand.NONE:
+            # pre-opposition while the host brings the hand into place: the per-finger layer's CMC loop to the
+            # grasp type's target, fingers untouched (the grasp layer then finds the thumb opposed)
+            target = self.grasp_config.of(GRASP_TYPES[self.grasp]).cmc_target
+            hand = self.coordinator.step(r.codes, r.counts, r.tick, None, r.cmc_counts, target,
+                                         self.opposing)
+            self._record(r, cmd, int(Phase.IDLE), [], hand.events)
+            return np.array([float(f.duty) for f in hand.fingers]), float(hand.cmc_duty)
+        self._sent = True
         out = self.coordinator.grasp_step(r.codes, r.counts, r.tick, r.cmc_counts, cmd)
         self._command = HandCommand.NONE
         self.lift = out.lift
         self.phase = out.phase
+        self._record(r, cmd, int(out.phase), out.hand_events, out.hand.events)
+        duties = np.array([float(f.duty) for f in out.hand.fingers])
+        return duties, float(out.hand.cmc_duty)
+
+    def _record(self, r: TickReading, cmd, phase: int, hand_events, finger_events) -> None:
         if self.record_on:
             rec = self.record
-            rec.hand_events.extend((t, HandEvent(e).name, a) for t, e, a in out.hand_events)
-            rec.finger_events.extend((i, t, e.name) for i, t, e in out.hand.events)
-            rec.phases.append(int(out.phase))
+            rec.hand_events.extend((t, HandEvent(e).name, a) for t, e, a in hand_events)
+            rec.finger_events.extend((i, t, e.name) for i, t, e in finger_events)
+            rec.phases.append(phase)
             rec.ticks.append(r.tick)
             rec.codes.append(np.array(r.codes))
             rec.counts.append(np.array(r.counts))
             rec.cmc_counts.append(int(r.cmc_counts))
             rec.command.append(int(cmd))
-        duties = np.array([float(f.duty) for f in out.hand.fingers])
-        return duties, float(out.hand.cmc_duty)
 
     # ------------------------------------------------------------------ host half
     def act(self, obs: Dict[str, np.ndarray], control_dt: float) -> np.ndarray:
@@ -148,6 +172,18 @@ class RuleBasedHandGrasp:
         a = np.zeros(ACTION_SIZE, dtype=np.float32)
         if self.coordinator is None:  # before the device's first tick: tell it how the hand is held
             self.orientation = hand_orientation(obs["arm_joints"])
+            self._to_descend = self.descent if self.orientation == "sideways" else 0.0
+        if not self._sent:
+            if self.descended < self._to_descend - 1e-9:
+                # bring the hand down onto the grasp pose while the thumb opposes
+                v = min(self.descent_speed, (self._to_descend - self.descended) / control_dt)
+                a[ACTION_LINEAR.start + 2] = -v / self.ee_speed
+                self.descended += v * control_dt
+            else:
+                self._settle += 1
+                if self._settle > SETTLE_STEPS:  # the arm's trapezoidal profile has caught up
+                    self._command = GRASPS[self.grasp]
+            return a
         if self.lift and self.lifted < self.lift_height:
             v = min(self.lift_speed, (self.lift_height - self.lifted) / control_dt)
             a[ACTION_LINEAR.start + 2] = v / self.ee_speed

@@ -52,6 +52,10 @@ DROP_ARMED = 0.02  # m: lifted this far, a fall below DROP_BELOW is a drop
 DROP_BELOW = 0.01
 TOUCH_N = 0.1  # N: a digit touches
 OBJECT_XY = (0.5, 0.0)
+# m: a sideways episode starts this far straight above its grasp pose (the hand clears the 180 mm ketchup
+# bottle's top); the grasp pose is reached by descending it (the rule-based host does, while the thumb
+# opposes). Part of the task's definition, like a pre-grasp pose.
+DESCENT = 0.15
 SETS = lib.SETS
 # links of each PSF channel's digit in hand.urdf (proximal first)
 DIGIT_LINKS = {name: ((f"{name}_proximal", f"{name}_distal", f"{name}_pad") if name != "thumb_ip"
@@ -186,7 +190,12 @@ class HandGraspTask:
         pos, orn, kind = grasp_pose(centre, size, power_grasp_x(size), palm.thickness / 2.0, self.approach_gap)
         self.grasp_kind = kind
         rot = np.asarray(c.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        arm.ik_reset(pos + rot @ arm.tcp_offset, orn)
+        self.grasp_tcp = pos + rot @ arm.tcp_offset  # the TCP at the grasp pose (ground truth)
+        # sideways: the episode starts DESCENT above the grasp pose, so that the thumb opposes in free space
+        # and the open ring of palm, fingers and thumb slides down over the object (the thumb's swing would
+        # pass through an upright object placed in front of the palm)
+        lift = DESCENT if kind == "sideways" else 0.0
+        arm.ik_reset(self.grasp_tcp + np.array([0.0, 0.0, lift]), orn)
         hand.reset()
         self.obj.reset()
         self.start = np.asarray(c.getBasePositionAndOrientation(self.obj.body)[0], dtype=float)
