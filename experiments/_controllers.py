@@ -87,7 +87,7 @@ class RuleBasedHandGrasp:
     def __init__(self, grasp: str = "power", firmware: bool = False, thresholds: Thresholds = Thresholds(),
                  grasp_config: GraspConfig = GraspConfig(), lift_height: float = 0.05, lift_speed: float = 0.05,
                  ee_speed: float = 0.1, record: bool = True, descent: float = DESCENT,
-                 descent_speed: float = 0.1) -> None:
+                 descent_speed: float = 0.1, observation: str = "calibrated") -> None:
         if grasp not in GRASPS:
             raise ValueError(f"grasp must be one of {list(GRASPS)}, got {grasp!r}")
         if not 0.0 < lift_speed <= ee_speed:
@@ -101,6 +101,9 @@ class RuleBasedHandGrasp:
         self.ee_speed = float(ee_speed)
         self.record_on = record
         self.descent = float(descent)
+        if observation not in ("calibrated", "raw"):
+            raise ValueError(f"observation must be the env's, 'calibrated' or 'raw', got {observation!r}")
+        self.observation = observation
         self.descent_speed = float(descent_speed)
         if not 0.0 < self.descent_speed <= ee_speed:
             raise ValueError(f"descent_speed must be in (0, ee_speed = {ee_speed}] m/s, got {descent_speed}")
@@ -117,6 +120,7 @@ class RuleBasedHandGrasp:
         self._sent = False
         self.descended = 0.0
         self._settle = 0
+        self._opposed = False
         self.opposing = True
         self.lift = False
         self.phase = Phase.IDLE
@@ -166,6 +170,11 @@ class RuleBasedHandGrasp:
             rec.cmc_counts.append(int(r.cmc_counts))
             rec.command.append(int(cmd))
 
+    @property
+    def grasp_sent(self) -> bool:
+        """The host's grasp command has reached the device (after the pre-opposition and the descent)."""
+        return self._sent
+
     # ------------------------------------------------------------------ host half
     def act(self, obs: Dict[str, np.ndarray], control_dt: float) -> np.ndarray:
         """The host's action for the next step (the device sets the duties; only the arm moves here)."""
@@ -174,6 +183,14 @@ class RuleBasedHandGrasp:
             self.orientation = hand_orientation(obs["arm_joints"])
             self._to_descend = self.descent if self.orientation == "sideways" else 0.0
         if not self._sent:
+            if self._to_descend > 0.0 and not self._opposed:
+                # first the thumb opposes in free space (the encoder at the target), then the hand descends
+                cal = self.calibration
+                target = self.grasp_config.of(GRASP_TYPES[self.grasp]).cmc_target
+                counts = (float(obs["thumb_rotation"][0]) - cal.cmc_range[0]) * cal.cmc_counts_per_rad \
+                    if self.observation == "calibrated" else float(obs["thumb_rotation"][0])
+                self._opposed = abs(counts - target) <= self.grasp_config.cmc_tolerance
+                return a
             if self.descended < self._to_descend - 1e-9:
                 # bring the hand down onto the grasp pose while the thumb opposes
                 v = min(self.descent_speed, (self._to_descend - self.descended) / control_dt)

@@ -30,8 +30,16 @@ def trial(args) -> Dict[str, Any]:
     import envs  # noqa: F401
     from experiments._controllers import RuleBasedHandGrasp, run_episode
     from policies.coordinator import HAND_THRESHOLDS
-    obj, seed, grasp, firmware = args
-    ctrl = RuleBasedHandGrasp(grasp=grasp, firmware=firmware, thresholds=HAND_THRESHOLDS)
+    from dataclasses import replace
+
+    from policies.coordinator import CMC_COUNTS_PER_DEG, GraspConfig, GraspType
+    obj, seed, grasp, firmware, cmc_deg = args
+    g = GraspConfig()
+    if cmc_deg is not None:  # the opposition target of this grasp type [deg]
+        kind = "power" if grasp == "power" else "tripod"
+        g = replace(g, **{kind: replace(g.of(GraspType.POWER if kind == "power" else GraspType.TRIPOD),
+                                        cmc_target=int(round(cmc_deg * CMC_COUNTS_PER_DEG)))})
+    ctrl = RuleBasedHandGrasp(grasp=grasp, firmware=firmware, thresholds=HAND_THRESHOLDS, grasp_config=g)
     env = gym.make("TendonHand/HandGrasp-v0", objects=obj, randomise=True, device_controller=ctrl).unwrapped
     out = run_episode(env, ctrl, seed=seed)
     env.close()
@@ -55,6 +63,8 @@ def main() -> None:
     ap.add_argument("--grasp", default="power", choices=("power", "tripod"))
     ap.add_argument("--firmware", action="store_true", help="the C firmware in the loop (SIL)")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--cmc-deg", type=float, default=None,
+                    help="the grasp type's thumb opposition target [deg] (default: the coordinator's)")
     a = ap.parse_args()
     from envs.object_library import default_library
 
@@ -62,7 +72,7 @@ def main() -> None:
     lib = default_library()
     objects = list(QUICK_OBJECTS) if a.quick else (lib.names() if a.objects == "all" else lib.names(a.objects))
     trials = 1 if a.quick else a.trials
-    jobs = [(o, s, a.grasp, a.firmware) for o in objects for s in range(trials)]
+    jobs = [(o, s, a.grasp, a.firmware, a.cmc_deg) for o in objects for s in range(trials)]
     with ProcessPoolExecutor(max_workers=a.workers) as pool:
         rows: List[Dict[str, Any]] = list(tqdm(pool.map(trial, jobs), total=len(jobs), desc=NAME))
     per: Dict[str, Dict[str, Any]] = {}
@@ -71,7 +81,7 @@ def main() -> None:
         per[o] = {"trials": len(rs), "success_rate": float(np.mean([r["success"] for r in rs])),
                   "fractures": int(sum(r["fracture"] for r in rs)), "drops": int(sum(r["dropped"] for r in rs)),
                   "mean_lift_mm": float(np.mean([r["lift"] for r in rs]) * 1e3)}
-    summary = {"grasp": a.grasp, "firmware": a.firmware, "quick": a.quick, "trials_per_object": trials,
+    summary = {"grasp": a.grasp, "firmware": a.firmware, "cmc_deg": a.cmc_deg, "quick": a.quick, "trials_per_object": trials,
                "success_rate": float(np.mean([r["success"] for r in rows])), "per_object": per, "trials": rows}
     d = out_dir(a.out, NAME)
     write_summary(d, summary)

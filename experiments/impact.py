@@ -80,7 +80,7 @@ OBJECT = "cylinder_d50_rigid"  # the library's 50 mm PA12-like cylinder (the pap
 HOLD_ON = "table"
 LIFT_HEIGHT = {"table": 0.0, "air": 0.05}  # m, the host's lift before it confirms LIFTED
 CONTROL_HZ = 100  # host rate: impact onsets on a 10 ms grid, truth sampled every 10 ms
-GRASP_TIMEOUT_S = 9.0  # s to reach HOLDING (oppose 1.4 s + close 1.3 s + load, + 1 s lift in the air)
+GRASP_TIMEOUT_S = 12.0  # s to reach HOLDING (oppose 1.6 s, descend 1.5 s, close 1.3 s, load, + 1 s lift in the air)
 SETTLE_S = 3.5  # s after HOLDING before the quiet hold: the fingers' baselines are taken (hold_settle, below)
 SLOT_S = 1.0  # s per impact: onset in the first half, the window and the recovery after it
 DETECT_WINDOW = 300  # ticks after the impact's onset within which a report counts (as experiments.disturbance)
@@ -237,7 +237,7 @@ def run_trial(args: Tuple[int, int, float, bool]) -> Dict[str, Any]:
     pull = draw_pull(rng)
     run = _Run(seed, EXPERIMENT_THRESHOLDS)
     while run.ctrl.phase != Phase.HOLDING and run.tick * 1e-3 < GRASP_TIMEOUT_S and run.step():
-        if run.ctrl.phase == Phase.IDLE and run.tick > 10:
+        if run.ctrl.phase == Phase.IDLE and run.ctrl.grasp_sent:
             break  # the grasp gave up (a timeout or an abort released the hand)
     row: Dict[str, Any] = {"seed": seed, "object": OBJECT, "hand_events_grasp": run.hand_events()}
     if run.ctrl.phase != Phase.HOLDING:

@@ -66,8 +66,8 @@ TRIALS_FULL = 20
 # ~0.17 N/N distal-only tip-force ratio), grasped sideways, and one top-grasped tripod object
 SOFT_SAFE_OBJECT = "ketchup_bottle"
 QUICK_OBJECTS = ("ketchup_bottle", "tofu")
-# thumb CMC opposition targets [deg] of the opposing thumb (GraspConfig's defaults are 90 / 70 deg)
-CMC_TARGET_DEG = {"power": 90.0, "tripod": 70.0}
+# thumb CMC opposition targets [deg] of the opposing thumb
+CMC_TARGET_DEG = {"power": 95.0, "tripod": 60.0}  # the coordinator's GraspConfig defaults
 
 
 def hand_grasp_config(cmc_deg: Optional[Dict[str, float]] = None) -> GraspConfig:

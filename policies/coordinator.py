@@ -200,17 +200,19 @@ class GraspTypeConfig:
 class GraspConfig:
     """Grasp-layer constants (counts, ticks); ``psf_grasp_config_default`` holds the same defaults.
 
-    Ours: the opposition targets are 70 deg (power: the thumb opposing the four fingers around the object)
+    Ours: the opposition targets are 95 deg (power: the thumb opposing the four fingers around the object)
     and 60 deg (tripod: the pad toward the index and middle pads) of the 0-100 deg CMC range, as counts of
-    its encoder, from the opposed thumb's joint-space search (tests/test_thumb_opposition.py): power grasps
-    of the library's 50 mm cylinder at CMC 70 deg, 50-80 mm spheres at 65-85 deg; pad-to-pad pinches with the
-    index at 51.7 deg and the middle at 65.8 deg. Tolerance 20 counts = 1 deg. Timeouts: OPPOSE 3000 ticks (the full 100 deg at the worm's
+    its encoder, from the opposed thumb's kinematics (hand_urdf.kinematics, tests/test_thumb_opposition.py):
+    at HandGrasp's power placement the thumb's pad reaches 50-70 mm cylinders at CMC 90-100 deg (IP 14-35
+    deg), while at 70 deg it clears only objects under 60 mm (measured on the rule-based grasp over the
+    blind-grasp set, one trial per object: 14/17 lifted at 95 deg against 13/17 at 70 deg); pad-to-pad
+    pinches with the index at 51.7 deg and the middle at 65.8 deg. Tolerance 20 counts = 1 deg. Timeouts: OPPOSE 3000 ticks (the full 100 deg at the worm's
     1.2 rad/s takes 1.45 s), CLOSE 3000 (a free finger closes in 1.3 s, Table I; the first finger waits
     for the last), LOAD 5000 (a soft object gives 20 N in ~20 mm of tendon before it reads soft),
     RELEASE 3000 (opening from full closure and the CMC's way back run in parallel, ~1.5 s).
     """
 
-    power: GraspTypeConfig = GraspTypeConfig(int(round(70 * CMC_COUNTS_PER_DEG)), (0, 1, 2, 3, 4), 3)
+    power: GraspTypeConfig = GraspTypeConfig(int(round(95 * CMC_COUNTS_PER_DEG)), (0, 1, 2, 3, 4), 3)
     tripod: GraspTypeConfig = GraspTypeConfig(int(round(60 * CMC_COUNTS_PER_DEG)), (0, 1, 4), 2)
     cmc_open_target: int = 0
     cmc_tolerance: int = 20

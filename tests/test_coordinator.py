@@ -182,7 +182,7 @@ def test_default_grasp_config_is_the_c_default_and_its_targets_are_the_stated_an
     g = GraspConfig()
     assert grasp_config_from_c(c) == g
     assert CMC_COUNTS_PER_DEG == pytest.approx(12 * 603 / 360)  # 12 CPR encoder, 603:1 worm (paper II-B)
-    assert g.power.cmc_target == round(70 * CMC_COUNTS_PER_DEG)
+    assert g.power.cmc_target == round(95 * CMC_COUNTS_PER_DEG)
     assert g.tripod.cmc_target == round(60 * CMC_COUNTS_PER_DEG)
     assert g.power.channels == tuple(range(N)) and g.tripod.channels == (0, 1, THUMB_IP) and THUMB_IP == 4
     assert g.tripod.mask == 0b10011

@@ -79,12 +79,11 @@ def test_the_two_controllers_are_the_same_run_until_the_rigidity_evaluation_halt
             assert naive["outcome"] == rig["outcome"] and naive["hand_events"] == rig["hand_events"]
 
 
-GRASP_FAILS = ("measured with the opposing thumb of effd33e: the grasp fails before any finger loads a soft "
-               "object: sideways, the thumb's CMC swing (worm drive, position loop to 90 deg) passes through the "
-               "object's volume and crushes it in OPPOSE (paper cup 4.1 N at 0.41 s, CMC 28 deg); the 180 mm ketchup "
-               "bottle already holds the thumb at CMC 0 inside it at reset (276 N on the first tick); "
-               "top-grasped (tofu), the same swing drives the thumb's distal phalanx into the table (193 N), the thumb "
-               "IP reads UNSTABLE (lost) and the grasp ABORTS; index and middle pads touch the table")
+GRASP_FAILS = ("measured with the descending, pre-opposed power grasp (issue 9): the top-grasped tofu (tripod) "
+               "fractures under both controllers alike (peak 4.10 N against its 3.0 N threshold, the same trial): "
+               "the thumb and the index/middle pads meet the table and the block before any finger reads it soft, "
+               "so the naive controller cannot load it harder; the sideways ketchup bottle reads soft on 4 of 5 "
+               "channels and is lifted intact (13.7 N) while the naive 40 N squeeze fractures it (16.4 N)")
 
 
 @pytest.mark.xfail(strict=True, reason=GRASP_FAILS)
@@ -103,7 +102,6 @@ def test_naive_squeeze_loads_harder_than_rigidity_evaluation_on_the_same_object_
             assert rig["peak_tension_N"][i] < th.target_tension, (name, ch, rig["peak_tension_N"])
 
 
-@pytest.mark.xfail(strict=True, reason=GRASP_FAILS)
 def test_rigidity_evaluation_does_not_fracture_a_soft_object_whose_threshold_is_above_the_halting_force(out_root):
     s = run_quick("safe_grasp", out_root)
     rig = _trial(s, SOFT_SAFE_OBJECT, "rigidity")

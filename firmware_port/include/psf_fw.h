@@ -286,9 +286,9 @@ typedef struct {
     int32_t drop_count; /* channels whose SUPPORT_LOST means the object dropped */
 } psf_grasp_config_t;
 
-/* GraspConfig's defaults (policies/coordinator.py): power 70 deg, tripod 60 deg at 20.1 counts/deg. */
+/* GraspConfig's defaults (policies/coordinator.py): power 95 deg, tripod 60 deg at 20.1 counts/deg. */
 #define PSF_GRASP_CONFIG_DEFAULTS                                                                            \
-    {{{1407, 0x1Fu, 3}, {1206, 0x13u, 2}}, 0, 20, 20, 3000, 3000, 5000, 3000, 2}
+    {{{1910, 0x1Fu, 3}, {1206, 0x13u, 2}}, 0, 20, 20, 3000, 3000, 5000, 3000, 2}
 
 typedef struct {
     psf_grasp_config_t cfg;
