@@ -112,6 +112,9 @@ def test_hammer_taps_flex_the_ulnar_fingers_and_every_report_lands_in_its_window
 
 
 def test_taps_meet_the_detection_target(quick):
+    """The >= 90 % target on the quick run's first taps (4 trials: 4 of 4 detected with the right
+    direction). The full run does not meet it: 24 trials, 33 % of the taps that moved an ulnar finger
+    (``python -m experiments.impact``; issue 9's closing note and docs/design_notes.md say why)."""
     rows = [i for r in quick["trials_rows"] for i in r.get("impacts", []) if i["tap"] == 0]
     assert quick["detection_with_right_direction_rate"] >= 0.9, [(i["phi_deg"], i["fingers"]) for i in rows]
 
