@@ -139,8 +139,9 @@ def test_posture_estimates_are_finite_within_the_joint_ranges_and_the_error_is_t
         assert r["mean_error_deg"] == pytest.approx(float(err.mean()), abs=1e-4)
 
 
-@pytest.mark.xfail(strict=True, reason="measured with the opposing thumb of effd33e: plastic pear, seed 0, mean "
-                   "per-joint error 8.5 deg (PIP of the distal-only index and little read 15 deg, true 46 / 35 deg)")
+@pytest.mark.xfail(strict=True, reason="measured with the descending, pre-opposed power grasp: plastic pear, quick "
+                   "(seed 0), mean per-joint error 5.4 deg against the paper's 2.1 (worst joint 18.4 deg: the "
+                   "thumb IP, loaded by the worm; the full run gives 5.2 deg over 10 trials)")
 def test_posture_error_is_no_worse_than_the_paper(out_root):
     s = run_quick("posture", out_root)
     for n in s["objects"]:
