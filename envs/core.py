@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass
-from typing import Any, Callable, Dict, Optional, Protocol, Sequence, Tuple
+from typing import Any, Dict, Optional, Protocol, Sequence, Tuple
 
 import gymnasium as gym
 import numpy as np
@@ -36,9 +36,12 @@ from gymnasium import spaces
 
 from hand_urdf.params import DEFAULT_HAND, PRELOADS, HandParams, preload as preload_by_name
 
+from .actuator import SeaCalibration
 from .arm import Arm, configure_physics, matrix_to_quat, quat_to_matrix, rotvec_to_matrix
 from .bullet_sim import BulletSim
 from .hand import N_PSF, DeviceCalibration, Hand
+from .options import check_flag, check_name
+from .psf_module import check_routing_friction
 
 TICK_HZ = 1000
 ARM_HZ = 100  # IK solves per second (at most: the control rate if that is slower)
@@ -54,7 +57,8 @@ ACTION_NAMES = ("duty_index", "duty_middle", "duty_ring", "duty_little", "duty_t
 
 @dataclass
 class TickReading:
-    """What the device reads in one tick, plus the host's command (the action of the running step)."""
+    """What the device reads in one tick, plus the host's command (the action of the running step). The
+    arrays are this tick's own copies: a controller may keep them."""
 
     tick: int
     codes: np.ndarray  # (5,) int: ADC codes, PSF channel order (hand_urdf.channels.PSF_CHANNELS)
@@ -84,21 +88,6 @@ class Task(Protocol):
     def after_tick(self) -> None: ...
     def evaluate(self, env: "TendonHandEnv", action: np.ndarray) -> Tuple[float, bool, Dict[str, Any]]: ...
     def info(self) -> Dict[str, Any]: ...
-
-
-def check_flag(param: str, value: object) -> bool:
-    """A switch: exactly a bool (``"False"`` or ``1`` would be truthy, so they are refused)."""
-    if not isinstance(value, (bool, np.bool_)):
-        raise TypeError(f"{param} must be a bool, got {value!r}")
-    return bool(value)
-
-
-def check_name(param: str, value: object, allowed: Sequence[str]) -> str:
-    if not isinstance(value, str):
-        raise TypeError(f"{param} must be a str, one of {list(allowed)}, got {value!r}")
-    if value not in allowed:
-        raise ValueError(f"{param} must be one of {list(allowed)}, got {value!r}")
-    return value
 
 
 def check_control_hz(value: object) -> int:
@@ -161,7 +150,6 @@ class TendonHandEnv(gym.Env):
         self.preload_name = check_name("preload", preload, sorted(PRELOADS))
         self.sensor_noise = check_flag("sensor_noise", sensor_noise)
         self.randomise = check_flag("randomise", randomise)
-        from .psf_module import check_routing_friction  # one rule for the option everywhere
         self.routing_friction = check_routing_friction(routing_friction)
         self.bank_backend = check_name("bank_backend", bank_backend, ("c", "python"))
         for name, v in (("ee_speed", ee_speed), ("ee_angular_speed", ee_angular_speed)):
@@ -174,7 +162,6 @@ class TendonHandEnv(gym.Env):
         self.metadata = dict(self.metadata, render_fps=self.control_hz)
         self.nominal_hand = hand
         n = self.ticks_per_step
-        from .actuator import SeaCalibration
         cal = SeaCalibration.nominal(hand.sea, hand.sensor)
         t_lo, t_hi = cal.tension(0), cal.tension(hand.sensor.adc_max_code)
         x_lo, x_hi = hand.motor.excursion_range

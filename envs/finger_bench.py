@@ -5,19 +5,20 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Dict, Optional, Sequence, Tuple
+from typing import Any, Dict, Optional, Tuple
 
 import gymnasium as gym
 import numpy as np
 import pybullet as pb
 from gymnasium import spaces
 
-from hand_urdf.frames import ORIENTATIONS, gravity_in_finger_frame
+from hand_urdf.frames import gravity_in_finger_frame
 from hand_urdf.params import DEFAULT_HAND, PRELOADS, FingerParams, HandParams, ThumbParams, preload as preload_by_name
 from hand_urdf.urdf_builder import URDF_DIR
 
 from .actuator import SeaCalibration, SeriesElasticActuator, TensionSensor
 from .bullet_sim import BulletSim
+from .options import check_flag, check_name
 from .objects import GRASPS, CylinderObject, cylinder_centre, material, thumb_cylinder_centre
 from .psf_module import check_routing_friction
 from .tendon_bank import BACKENDS, BankChannel, ChannelView, TendonBank
@@ -31,21 +32,6 @@ THUMB_GRASPS = ("distal_only",)
 THUMB_PRELOADS = ("late_pip",)
 _NO_LINK = -2  # a link index no PyBullet body has (the base is -1): the thumb's absent proximal phalanx
 
-
-def _check_name(param: str, value: object, allowed: Sequence[str]) -> str:
-    """A named option: a str among ``allowed`` (TypeError for another type, ValueError for another name)."""
-    if not isinstance(value, str):
-        raise TypeError(f"{param} must be a str, one of {list(allowed)}, got {value!r}")
-    if value not in allowed:
-        raise ValueError(f"{param} must be one of {list(allowed)}, got {value!r}")
-    return value
-
-
-def _check_flag(param: str, value: object) -> bool:
-    """A switch: exactly a bool (a string such as 'False' would be truthy, so it is refused)."""
-    if not isinstance(value, (bool, np.bool_)):
-        raise TypeError(f"{param} must be a bool, got {value!r}")
-    return bool(value)
 
 def calibrate_on_load_cell(hand: HandParams, rng: np.random.Generator, points: int = 200,
                            max_tension: float = 45.0) -> SeaCalibration:
@@ -168,19 +154,19 @@ class FingerBenchEnv(gym.Env):
         if not isinstance(hand, HandParams):
             raise TypeError(f"hand must be a HandParams, got {type(hand).__name__}")
         if obj is not None:
-            _check_name("obj", obj, GRASPS)
-        _check_name("observation", observation, ("calibrated", "raw"))
-        self.backend = _check_name("backend", backend, BACKENDS)
+            check_name("obj", obj, GRASPS)
+        check_name("observation", observation, ("calibrated", "raw"))
+        self.backend = check_name("backend", backend, BACKENDS)
         if render_mode is not None:
-            _check_name("render_mode", render_mode, ("rgb_array",))
+            check_name("render_mode", render_mode, ("rgb_array",))
         self.nominal_hand = hand
-        self.finger_name = _check_name("finger", finger, [f.name for f in hand.fingers] + [THUMB])
+        self.finger_name = check_name("finger", finger, [f.name for f in hand.fingers] + [THUMB])
         self.is_thumb = self.finger_name == THUMB
         # the digit's parameters: FingerParams, or ThumbParams for the thumb
         self.digit: FingerParams | ThumbParams = hand.thumb if self.is_thumb else hand.finger(self.finger_name)
         self.gravity = gravity_in_finger_frame(orientation)
         self.orientation = orientation
-        self.preload_name = _check_name("preload", preload, sorted(PRELOADS))
+        self.preload_name = check_name("preload", preload, sorted(PRELOADS))
         if self.is_thumb:
             if preload not in THUMB_PRELOADS:
                 raise ValueError(f"preload={preload!r} is a finger option: the thumb has one spring preload "
@@ -195,8 +181,8 @@ class FingerBenchEnv(gym.Env):
         if not isinstance(stiffness, str):
             raise TypeError(f"stiffness must be a str (a material name), got {stiffness!r}")
         self.material = material(stiffness)  # ValueError naming the materials for an unknown name
-        self.sensor_noise = _check_flag("sensor_noise", sensor_noise)
-        self.randomise = _check_flag("randomise", randomise)
+        self.sensor_noise = check_flag("sensor_noise", sensor_noise)
+        self.randomise = check_flag("randomise", randomise)
         self.routing_friction = check_routing_friction(routing_friction)
         self.observation_mode = observation
         self.render_mode = render_mode
