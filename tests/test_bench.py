@@ -4,16 +4,11 @@ the per-tick breakdown, the real-time factors and the layer/bare ratios are pres
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
+from _quick import run_quick
 
-ROOT = Path(__file__).resolve().parents[1]
 LOOPS = ("env_c", "env_python", "env_c_control_1000hz", "layer_c", "layer_python", "bare_in_situ_c", "bare_in_situ_python")
 PARTS = ("ik", "object_apply", "bank_actuate", "step", "bank_sense", "task_after", "env_rest")
 
@@ -21,12 +16,9 @@ PARTS = ("ik", "object_apply", "bank_actuate", "step", "bank_sense", "task_after
 @pytest.fixture(scope="module")
 def hand_grasp(tmp_path_factory) -> dict:
     out = tmp_path_factory.mktemp("bench")
-    env = dict(os.environ, TENDONHAND_CACHE=str(out / "profile_cache"), MPLBACKEND="Agg")
-    proc = subprocess.run([sys.executable, "-m", "experiments.bench", "--quick", "--out", str(out)], cwd=ROOT,
-                          env=env, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    summary = run_quick("bench", out)
     assert "HandGrasp" in (out / "bench" / "report.md").read_text()
-    return json.loads((out / "bench" / "summary.json").read_text())["hand_grasp"]
+    return summary["hand_grasp"]
 
 
 def _positive(x) -> bool:

@@ -10,12 +10,9 @@ true angles give.
 from __future__ import annotations
 
 import functools
-import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
+import _quick
 import numpy as np
 import pytest
 
@@ -23,7 +20,6 @@ from experiments.posture import JOINTS, joint_ranges
 from experiments.safe_grasp import CONTROLLERS, QUICK_OBJECTS, SOFT_SAFE_OBJECT
 from policies.state_machine import Thresholds
 
-ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -33,11 +29,7 @@ def out_root(tmp_path_factory) -> Path:
 
 @functools.lru_cache(maxsize=None)
 def run_quick(name: str, root: Path) -> dict:
-    env = dict(os.environ, TENDONHAND_CACHE=str(root / "profile_cache"), MPLBACKEND="Agg")
-    proc = subprocess.run([sys.executable, "-m", f"experiments.{name}", "--quick", "--out", str(root)],
-                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    return json.loads((root / name / "summary.json").read_text())
+    return _quick.run_quick(name, root)
 
 
 # ---------------------------------------------------------------------- safe_grasp

@@ -2,16 +2,13 @@
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 from pathlib import Path
+
+from _quick import run_quick
 
 
 def test_rule_based_power_grasp_lifts_and_holds_the_quick_objects(tmp_path: Path):
-    subprocess.run([sys.executable, "-m", "experiments.hand_grasp", "--quick", "--out", str(tmp_path)], check=True,
-                   cwd=Path(__file__).resolve().parents[1], capture_output=True)
-    s = json.loads((tmp_path / "hand_grasp" / "summary.json").read_text())
+    s = run_quick("hand_grasp", tmp_path)
     assert set(s["per_object"]) == {"cylinder_d50_rigid", "sphere_d80_soft12", "cone_d90_60_soft6"}
     for row in s["trials"]:
         # the grasp layer's sequence, in order, then the 2 s hold: the task's success (5 cm, no drop)

@@ -4,19 +4,13 @@ against the issue's targets and the physics of a release."""
 
 from __future__ import annotations
 
-import json
-import os
-import subprocess
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
+from _quick import run_quick
 
 from experiments import impact
 from experiments._common import PAPER
 
-ROOT = Path(__file__).resolve().parents[1]
 RING, LITTLE = impact.ULNAR
 
 
@@ -68,14 +62,11 @@ def test_draws_are_seeded_and_within_the_documented_hammer_ranges():
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory) -> dict:
     root = tmp_path_factory.mktemp("impact")
-    env = dict(os.environ, TENDONHAND_CACHE=str(root / "profile_cache"), MPLBACKEND="Agg")
-    proc = subprocess.run([sys.executable, "-m", "experiments.impact", "--quick", "--out", str(root)], cwd=ROOT,
-                          env=env, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    summary = run_quick("impact", root)
     d = root / "impact"
     for f in ("summary.json", "report.md", "impact.png"):
         assert (d / f).is_file() and (d / f).stat().st_size > 0, f
-    return json.loads((d / "summary.json").read_text())
+    return summary
 
 
 def test_quick_run_names_itself_and_prints_the_paper_beside(quick):
