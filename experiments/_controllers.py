@@ -19,14 +19,14 @@ and holds.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
 from envs.core import ACTION_LINEAR, ACTION_SIZE, TickReading
 from envs.tasks.hand_grasp import DESCENT
-from policies.coordinator import GraspConfig, GraspType, HandCommand, HandCoordinator, HandEvent, Phase
+from policies.coordinator import CMC_COUNTS_PER_DEG, GraspConfig, GraspType, HandCommand, HandCoordinator, HandEvent, Phase
 from hand_urdf.arm import palm_pose
 from policies.reference_tables import channel_tables
 from policies.state_machine import Thresholds
@@ -42,6 +42,16 @@ def _tables(orientation: str) -> list:
     if orientation not in _TABLES:
         _TABLES[orientation] = channel_tables(orientation=orientation)
     return _TABLES[orientation]
+
+
+def grasp_config(cmc_deg: Optional[Dict[str, float]] = None) -> GraspConfig:
+    """The coordinator's grasp config with the opposition targets of ``cmc_deg`` (grasp type name ->
+    degrees, e.g. ``{"power": 90.0}``) as counts of the CMC encoder; everything else its defaults."""
+    g = GraspConfig()
+    if not cmc_deg:
+        return g
+    return replace(g, **{k: replace(g.of(GRASP_TYPES[k]), cmc_target=int(round(v * CMC_COUNTS_PER_DEG)))
+                         for k, v in cmc_deg.items()})
 
 
 def hand_orientation(arm_joints: np.ndarray) -> str:
@@ -165,8 +175,8 @@ class RuleBasedHandGrasp:
             rec.finger_events.extend((i, t, e.name) for i, t, e in finger_events)
             rec.phases.append(phase)
             rec.ticks.append(r.tick)
-            rec.codes.append(np.array(r.codes))
-            rec.counts.append(np.array(r.counts))
+            rec.codes.append(r.codes)  # the tick's own copies (envs.core.TickReading)
+            rec.counts.append(r.counts)
             rec.cmc_counts.append(int(r.cmc_counts))
             rec.command.append(int(cmd))
 

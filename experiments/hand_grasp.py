@@ -27,18 +27,12 @@ QUICK_OBJECTS = ("cylinder_d50_rigid", "sphere_d80_soft12", "cone_d90_60_soft6")
 def trial(args) -> Dict[str, Any]:
     import gymnasium as gym
 
-    import envs  # noqa: F401
+    import envs  # noqa: F401  (registers the ids in the worker)
     from experiments._controllers import RuleBasedHandGrasp, run_episode
     from policies.coordinator import HAND_THRESHOLDS
-    from dataclasses import replace
-
-    from policies.coordinator import CMC_COUNTS_PER_DEG, GraspConfig, GraspType
+    from experiments._controllers import grasp_config
     obj, seed, grasp, firmware, cmc_deg = args
-    g = GraspConfig()
-    if cmc_deg is not None:  # the opposition target of this grasp type [deg]
-        kind = "power" if grasp == "power" else "tripod"
-        g = replace(g, **{kind: replace(g.of(GraspType.POWER if kind == "power" else GraspType.TRIPOD),
-                                        cmc_target=int(round(cmc_deg * CMC_COUNTS_PER_DEG)))})
+    g = grasp_config(None if cmc_deg is None else {grasp: cmc_deg})  # this grasp type's opposition target [deg]
     ctrl = RuleBasedHandGrasp(grasp=grasp, firmware=firmware, thresholds=HAND_THRESHOLDS, grasp_config=g)
     env = gym.make("TendonHand/HandGrasp-v0", objects=obj, randomise=True, device_controller=ctrl).unwrapped
     out = run_episode(env, ctrl, seed=seed)

@@ -59,7 +59,6 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from envs.arm import quat_to_matrix  # noqa: E402
-from envs.core import ACTION_SIZE  # noqa: E402
 from envs.hand_grasp import HandGraspEnv  # noqa: E402
 from envs.tasks.hand_grasp import LIFT_OK, TOUCH_N  # noqa: E402
 from hand_urdf.channels import PSF_CHANNELS  # noqa: E402
@@ -68,7 +67,6 @@ from policies.state_machine import Thresholds  # noqa: E402
 
 from ._common import PAPER, out_dir, parse_args, write_summary  # noqa: E402
 from ._controllers import RuleBasedHandGrasp  # noqa: E402
-from .safe_grasp import hand_grasp_config  # noqa: E402  (the opposing thumb's CMC targets, shared)
 
 NAME = "impact"
 OBJECT = "cylinder_d50_rigid"  # the library's 50 mm PA12-like cylinder (the paper's test cylinder)
@@ -134,8 +132,7 @@ class _Run:
     """One trial's env, controller and per-step records (truth for scoring only)."""
 
     def __init__(self, seed: int, thresholds: Tuple[Thresholds, ...]) -> None:
-        self.ctrl = RuleBasedHandGrasp(grasp="power", thresholds=thresholds, grasp_config=hand_grasp_config(),
-                                       lift_height=LIFT_HEIGHT[HOLD_ON])
+        self.ctrl = RuleBasedHandGrasp(grasp="power", thresholds=thresholds, lift_height=LIFT_HEIGHT[HOLD_ON])
         self.env = HandGraspEnv(objects=OBJECT, control_hz=CONTROL_HZ, device_controller=self.ctrl,
                                 randomise=True, sensor_noise=True)
         self.obs, self.info = self.env.reset(seed=seed)

@@ -39,7 +39,6 @@ from policies.coordinator import HAND_THRESHOLDS, Phase  # noqa: E402
 
 from ._common import PAPER, out_dir, parse_args, write_summary  # noqa: E402
 from ._controllers import RuleBasedHandGrasp  # noqa: E402
-from .safe_grasp import hand_grasp_config  # noqa: E402
 
 NAME = "posture"
 OBJECTS = ("power_drill", "wine_glass", "plastic_pear")
@@ -83,7 +82,7 @@ def true_angles(q: np.ndarray) -> np.ndarray:
 def run_trial(job: Tuple[str, int]) -> Dict[str, Any]:
     """One grasp of ``object`` under ``seed``: the nine true and estimated angles once it is formed."""
     name, seed = job
-    ctrl = RuleBasedHandGrasp(grasp="power", thresholds=HAND_THRESHOLDS, grasp_config=hand_grasp_config())
+    ctrl = RuleBasedHandGrasp(grasp="power", thresholds=HAND_THRESHOLDS)
     env = gym.make("TendonHand/HandGrasp-v0", objects=name, device_controller=ctrl, randomise=True).unwrapped
     try:
         obs, info = env.reset(seed=seed)

@@ -43,7 +43,7 @@ from tqdm import tqdm  # noqa: E402
 import envs  # noqa: E402,F401  (registers the env ids)
 from envs.object_library import default_library  # noqa: E402
 from hand_urdf.channels import PSF_CHANNELS  # noqa: E402
-from policies.coordinator import CMC_COUNTS_PER_DEG, HAND_THRESHOLDS, GraspConfig, GraspType  # noqa: E402
+from policies.coordinator import HAND_THRESHOLDS, GraspConfig  # noqa: E402
 from policies.state_machine import Thresholds  # noqa: E402
 
 from ._common import PAPER, out_dir, parse_args, write_summary  # noqa: E402
@@ -66,25 +66,13 @@ TRIALS_FULL = 20
 # ~0.17 N/N distal-only tip-force ratio), grasped sideways, and one top-grasped tripod object
 SOFT_SAFE_OBJECT = "ketchup_bottle"
 QUICK_OBJECTS = ("ketchup_bottle", "tofu")
-# thumb CMC opposition targets [deg] of the opposing thumb
-CMC_TARGET_DEG = {"power": 95.0, "tripod": 60.0}  # the coordinator's GraspConfig defaults
-
-
-def hand_grasp_config(cmc_deg: Optional[Dict[str, float]] = None) -> GraspConfig:
-    """The coordinator's grasp config with the opposition targets ``cmc_deg`` [deg] (default
-    :data:`CMC_TARGET_DEG`) as counts of the CMC encoder; everything else the defaults."""
-    deg = dict(CMC_TARGET_DEG if cmc_deg is None else cmc_deg)
-    g = GraspConfig()
-    return replace(g, **{k: replace(g.of(GraspType.POWER if k == "power" else GraspType.TRIPOD),
-                                    cmc_target=int(round(v * CMC_COUNTS_PER_DEG))) for k, v in deg.items()})
-
 
 def make_controller(controller: str, grasp: str, grasp_config: Optional[GraspConfig] = None) -> RuleBasedHandGrasp:
     """The rule-based hand grasp with the controller's thresholds (``rigidity`` or ``naive``)."""
     if controller not in CONTROLLERS:
         raise ValueError(f"controller must be one of {list(CONTROLLERS)}, got {controller!r}")
     return RuleBasedHandGrasp(grasp=grasp, thresholds=CONTROLLERS[controller],
-                              grasp_config=hand_grasp_config() if grasp_config is None else grasp_config)
+                              grasp_config=GraspConfig() if grasp_config is None else grasp_config)
 
 
 def _outcome(info: Dict[str, Any], hand_events: Sequence[Tuple[int, str, int]]) -> str:
