@@ -162,3 +162,39 @@ def test_gymnasium_and_sb3_checkers_pass():
     env = make()
     check_env(env, skip_render_check=True)
     sb3_check(make(), warn=True)
+
+
+@pytest.mark.parametrize("kw", [
+    {"routing_friction": 0.3}, {"preload": "early_pip"}, {"observation": "raw"}, {"control_hz": 1},
+    {"control_hz": 20, "render_mode": "rgb_array"}, {"bank_backend": "python", "routing_friction": 0.3},
+    {"bank_backend": "c", "randomise": True}, {"sensor_noise": False}, {"objects": "irregular"},
+    {"objects": "fragile"}, {"objects": ["tofu", "sphere_d65_rigid"]},
+], ids=lambda kw: "-".join(f"{k}={v}" for k, v in kw.items()))
+def test_every_option_value_steps_inside_the_spaces_without_a_simulator_failure(kw):
+    env = make(**{"objects": "cylinder_d50_rigid", **kw})
+    obs, _ = env.reset(seed=2)
+    a = np.zeros(ACTION_SIZE, np.float32)
+    a[:6] = 0.8
+    for k in range(2):
+        obs, _, terminated, truncated, info = env.step(a)
+        assert env.observation_space.contains(obs)
+        assert not truncated, info.get("truncation_reason")
+        assert info["tick"] == (k + 1) * (TICK_HZ // env.control_hz)
+        if terminated:  # only for one of the task's reasons (a squeezed fragile object may fracture)
+            assert info["fracture"] or info["dropped"] or info["is_success"], info
+            break
+    if kw.get("render_mode") == "rgb_array":
+        assert env.render().shape == (360, 480, 3)
+    env.close()
+
+
+def test_every_library_object_starts_standing_with_the_hand_at_its_start_pose():
+    """The arm reaches every object's start pose (ik_reset raises otherwise) and the object stands where it
+    was built: no contact has moved it before the first step."""
+    from envs.object_library import default_library
+    for name in default_library().names():
+        env = make(objects=name)
+        _, info = env.reset(seed=0)
+        assert abs(info["lift"]) < 1e-3, (name, info["lift"])
+        assert not info["digits_touching"].any(), name
+        env.close()
