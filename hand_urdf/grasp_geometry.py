@@ -8,9 +8,13 @@ Palm frame: origin at the wrist, x toward the fingers, y toward the thumb side, 
 from __future__ import annotations
 
 import math
-from typing import Sequence, Tuple
+from dataclasses import dataclass
+from typing import List, Sequence, Tuple
 
 import numpy as np
+
+from .kinematics import finger_frames
+from .params import DEFAULT_HAND, HandParams
 
 
 def _rot_columns(x: Sequence[float], y: Sequence[float], z: Sequence[float]) -> np.ndarray:
@@ -79,3 +83,73 @@ def grasp_pose(centre: Sequence[float], size: Sequence[float], palm_x: float, pa
     offset = np.array([palm_x, 0.0, -(palm_half_thickness + r + approach_gap)])
     position = target - rot @ offset
     return position, _quat(rot), kind
+
+
+# ---------------------------------------------------------------------------------------- the blind sweep
+# The sweep pose (issue 10; paper Fig. 14b): palm vertical, fingers pointing down at the table, palmar face
+# toward +x (away from the arm), thumb side toward -y. A palmar sweep moves the hand along +x (the object meets
+# the palmar side of the fingers and extends them: tension rises), a dorsal sweep along -x (it meets their
+# backs and flexes them: tension falls). The four fingers side by side across the sweep (21 mm pitch) say
+# where along y the object is; the palm stays above every object of the library (the fingers' 150 mm reach).
+SWEEP_ROTATION = _rot_columns((0.0, 0.0, -1.0), (0.0, -1.0, 0.0), (-1.0, 0.0, 0.0))  # columns x_p, y_p, z_p
+SWEEP_TIP_HEIGHT = 0.020  # m: lowest fingertip above the table (clears the spheres' 12 mm support bases)
+
+
+@dataclass(frozen=True)
+class SearchArea:
+    """The rectangle of the table in which the object's centre lies (world x, y [m]); the user's "defined
+    search area" (paper Section V-D), known to the robot. ``max_radius``: the largest object radius the
+    sweep plans for [m]."""
+
+    centre: Tuple[float, float] = (0.5, 0.0)
+    half: Tuple[float, float] = (0.06, 0.07)
+    max_radius: float = 0.045
+
+    def __post_init__(self) -> None:
+        if not (len(self.centre) == 2 and len(self.half) == 2 and all(np.isfinite(self.centre))
+                and all(h > 0 for h in self.half) and 0 < self.max_radius < 0.1):
+            raise ValueError(f"bad search area: centre {self.centre}, half extents {self.half} (> 0), "
+                             f"max_radius {self.max_radius} (0-0.1 m)")
+
+    def contains(self, xy: Sequence[float]) -> bool:
+        return all(abs(float(xy[i]) - self.centre[i]) <= self.half[i] + 1e-12 for i in range(2))
+
+
+def finger_tip_reach(hand: HandParams = DEFAULT_HAND) -> Tuple[float, float]:
+    """The farthest fingertip at the fingers' rest angles (Table I's initial angle at both joints), from the numpy
+    forward kinematics: (its palm-frame x [m], how far it curls palmar of the palm's mid-plane, -z_p [m])."""
+    best = (0.0, 0.0)
+    for i, f in enumerate(hand.fingers):
+        frames = finger_frames(i, np.array([f.initial_angle]), np.array([f.initial_angle]), hand)
+        r, p = frames["distal"]
+        tip = p[0] + r[0] @ np.array([f.distal_length, 0.0, 0.0])
+        if tip[0] > best[0]:
+            best = (float(tip[0]), float(-tip[2]))
+    return best
+
+
+def sweep_lanes(area: SearchArea, lanes: int = 3) -> List[Tuple[float, int]]:
+    """The sweep's lanes as (palm-origin y [m], direction): palmar (+1, along +x) first, then alternating
+    (paper: palmar, dorsal, palmar), evenly spread over the area's y extent (the finger row spans 79 mm)."""
+    if isinstance(lanes, bool) or not isinstance(lanes, int) or lanes < 1:
+        raise ValueError(f"lanes must be a positive int, got {lanes!r}")
+    cy, hy = area.centre[1], area.half[1]
+    ys = [cy] if lanes == 1 else list(np.linspace(cy - hy, cy + hy, lanes))
+    return [(float(y), 1 if k % 2 == 0 else -1) for k, y in enumerate(ys)]
+
+
+def sweep_x_range(area: SearchArea, hand: HandParams = DEFAULT_HAND, margin: float = 0.01) -> Tuple[float, float]:
+    """Palm-origin x [m] where a sweep starts and ends: before the first, the fingers' palmar side is
+    ``margin`` short of the nearest possible object surface; after the last, their dorsal side (the palm's back,
+    ``palm.thickness / 2`` behind the origin) is ``margin`` past the farthest."""
+    _, palmar = finger_tip_reach(hand)
+    pad = hand.pad.thickness
+    lo = area.centre[0] - area.half[0] - area.max_radius - palmar - pad - margin
+    hi = area.centre[0] + area.half[0] + area.max_radius + hand.palm.thickness / 2.0 + margin
+    return lo, hi
+
+
+def sweep_height(hand: HandParams = DEFAULT_HAND, tip_height: float = SWEEP_TIP_HEIGHT) -> float:
+    """Palm-origin z [m] of the sweep: the lowest fingertip ``tip_height`` above the table."""
+    reach, _ = finger_tip_reach(hand)
+    return tip_height + reach

@@ -109,16 +109,29 @@ class HandGraspTask:
         self.table = lib.table_plane(sim, library=self.library)
         name = self.names[int(rng.integers(len(self.names)))]
         entry = self.library[name]
+        xy, yaw = self._placement(rng, entry)
+        self.obj = lib.build(sim, name, xy, 0.0, yaw, touchers=(arm.body,), pad_stiffness=hand.params.pad.stiffness,
+                             library=self.library)
+        position, orn = self._arm_start(env)
+        arm.ik_reset(position, orn)
+        hand.reset()
+        self.obj.reset()
+        self._bookkeeping(env)
+
+    def _placement(self, rng: np.random.Generator, entry: Dict[str, Any]) -> Tuple[Tuple[float, float], float]:
+        """The object's (x, y) [m] and yaw [rad]: the task's spot plus the jitter, a random yaw if not round."""
         xy = (self.object_xy[0] + float(rng.uniform(-self.jitter, self.jitter)),
               self.object_xy[1] + float(rng.uniform(-self.jitter, self.jitter)))
         round_ = entry["shape"] in ("cylinder", "cone", "sphere")
         yaw = 0.0 if round_ else float(rng.uniform(-math.pi / 6, math.pi / 6))
-        self.obj = lib.build(sim, name, xy, 0.0, yaw, touchers=(arm.body,), pad_stiffness=hand.params.pad.stiffness,
-                             library=self.library)
-        c = sim.client
+        return xy, yaw
+
+    def _arm_start(self, env) -> Tuple[np.ndarray, Tuple[float, float, float, float]]:
+        """The TCP's start position (3,) [m] and orientation (xyzw): above (sideways) or at (top) the grasp pose."""
+        arm, c = env.arm, env.sim.client
         lo, hi = self._aabb()
         centre = (lo + hi) / 2.0
-        palm = hand.params.palm
+        palm = env.hand.params.palm
         size = hi - lo
         pos, orn, kind = grasp_pose(centre, size, power_grasp_x(size), palm.thickness / 2.0, self.approach_gap)
         self.grasp_kind = kind
@@ -128,9 +141,10 @@ class HandGraspTask:
         # and the open ring of palm, fingers and thumb slides down over the object (the thumb's swing would
         # pass through an upright object placed in front of the palm)
         lift = DESCENT if kind == "sideways" else 0.0
-        arm.ik_reset(self.grasp_tcp + np.array([0.0, 0.0, lift]), orn)
-        hand.reset()
-        self.obj.reset()
+        return self.grasp_tcp + np.array([0.0, 0.0, lift]), orn
+
+    def _bookkeeping(self, env) -> None:
+        c, arm = env.sim.client, env.arm
         self.start = np.asarray(c.getBasePositionAndOrientation(self.obj.body)[0], dtype=float)
         self._links = [[arm.links[l] for l in DIGIT_LINKS[n]] for n in PSF_CHANNELS]
         # hot path (every tick / step): link -> digit, and the client's calls bound once (BulletClient builds a
