@@ -16,6 +16,9 @@ setup(
     packages=["hand_urdf", "envs", "policies", "firmware_port", "experiments"],
     package_data={"hand_urdf": ["urdf/*.urdf"], "experiments": ["paper_figures.json"]},
     install_requires=REQUIREMENTS,
+    # optional: trials as Ray tasks (experiments._backend, --backend ray); the one pin of the extra (the
+    # core's pins are requirements.txt); scripts/test.sh installs it for the Ray test
+    extras_require={"ray": ["ray==2.40.0"]},
     # firmware_port: the C core as a static library built with the firmware's strict flags (float32
     # rounding as numpy: -ffp-contract=off, no fast-math), wrapped by cffi's API-mode glue (_build_ffi.py)
     libraries=[("psfcore", {"sources": ["firmware_port/src/psf_finger.c", "firmware_port/src/psf_hand.c",

@@ -6,6 +6,15 @@ source "$(dirname "$0")/_setup_venv.sh"
 command -v arm-none-eabi-gcc >/dev/null || (apt-get update && apt-get install -y gcc-arm-none-eabi)
 command -v valgrind >/dev/null || (apt-get update && apt-get install -y valgrind)
 make -s -C firmware_port target BUILD="$(mktemp -d)"
+# the optional Ray extra (tests/test_backend.py's Ray test), installed when missing or not at setup.py's pin
+python - <<'EOF' 2>/dev/null || python -m pip install --quiet --no-build-isolation -e ".[ray]"
+import importlib.metadata as m
+for req in m.requires("tendonhand-sim") or []:
+    pin, _, marker = req.partition(";")
+    if "extra" in marker and "ray" in marker:
+        name, _, version = pin.strip().partition("==")
+        assert m.version(name) == version, req
+EOF
 # the editable install rebuilds the C extensions only when setup.py changes: rebuild them when the C is newer
 # (the firmware's binding and the tendon bank's compiled plant)
 python -c "import sys, firmware_port.fsm as f, envs._bank.cbank as b
