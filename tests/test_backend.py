@@ -17,6 +17,8 @@ import pytest
 
 from experiments._backend import BACKENDS, TrialError, run_trials
 from experiments._blind_trial import TrialResult, TrialSpec
+from experiments._common import _plain
+from experiments._trial_store import TrialStore
 
 SCENE = "placed"  # the lead flips this to "blind" once experiments._blind_episode lands
 SPECS = (TrialSpec("cylinder_d50_rigid", 0, scene=SCENE), TrialSpec("sphere_d65_soft6", 1, scene=SCENE))
@@ -70,9 +72,13 @@ def test_a_ray_batch_gives_the_process_pools_results_bit_for_bit(pool_results):
         assert ray_result.arrays["tension_N"].flags.writeable  # a plain array, not a view of the object store
 
 
-def test_one_worker_runs_in_process_and_gives_the_pools_result(pool_results):
-    (result,) = run_trials(SPECS[:1], workers=1)
+def test_one_worker_runs_in_process_and_gives_the_pools_result(pool_results, tmp_path):
+    store = TrialStore(tmp_path)
+    (result,) = run_trials(SPECS[:1], workers=1, on_result=lambda spec, r: store.save(r))
     _same(result, pool_results[0])
+    # the store keeps the real trial: its arrays bit-identical, its summary as JSON holds it
+    stored = store.load(SPECS[0])
+    _same(stored, TrialResult(_plain(result.summary), result.arrays))
     (echo,) = run_trials(SPECS[:1], workers=1, fn=_echo)
     assert echo.summary["pid"] == os.getpid()
 
@@ -102,6 +108,14 @@ def test_a_failing_trial_raises_naming_its_key(workers):
     with pytest.raises(TrialError, match=rf"{specs[1].key()}.*ValueError: synthetic failure") as err:
         run_trials(specs, workers=workers, fn=_fail_on_seed_1)
     assert isinstance(err.value.__cause__, ValueError)
+
+
+def test_a_run_stopped_by_a_failing_trial_keeps_the_trials_finished_before_it(tmp_path):
+    store = TrialStore(tmp_path)
+    specs = [TrialSpec("cylinder_d50_rigid", s, scene=SCENE) for s in (0, 1, 2)]
+    with pytest.raises(TrialError, match=specs[1].key()):
+        run_trials(specs, workers=1, fn=_fail_on_seed_1, on_result=lambda spec, r: store.save(r))
+    assert store.pending(specs) == specs[1:]  # one after the other: seed 0 saved, seed 2 never started
 
 
 @pytest.mark.parametrize("backend", ["pool", "Ray", ""])
