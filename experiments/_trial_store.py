@@ -6,8 +6,9 @@ are not stored) and ``<key>.json`` its spec and summary::
     {"format": 1, "spec": TrialSpec.to_dict(), "summary": {...}}
 
 Each file is written to a temporary file in the same folder and ``os.replace``'d onto its name (atomic on
-POSIX within one file system), the JSON last: a trial counts as done only when its JSON exists, so a run
-killed mid-write leaves no half trial, and ``--resume`` re-runs exactly the trials without a JSON.
+POSIX within one file system), the JSON last (an old JSON of the key is removed first): a trial counts as
+done only when its JSON exists, so a run killed mid-write leaves no half trial, and ``--resume`` re-runs
+exactly the trials without a JSON.
 
 The summary is stored through :func:`experiments._common._plain` (JSON-ready: NaN -> null, floats rounded to
 6 decimals), so :meth:`TrialStore.load` gives ``_plain(result.summary)``; the arrays come back bit-identical.
@@ -106,8 +107,11 @@ class TrialStore:
         arrays = {k: np.asarray(v) for k, v in result.arrays.items() if k not in NOT_STORED}
         record = {"format": FORMAT, "spec": _plain(spec.to_dict()), "summary": _plain(result.summary)}
         text = (json.dumps(record, indent=1, allow_nan=False) + "\n").encode()
-        _atomic_write(self.npz_path(spec), lambda f: np.savez_compressed(f, **arrays))
         path = self.json_path(spec)
+        # overwriting a done trial: it stops counting as done before its arrays change, so a kill between
+        # the two writes cannot pair the old summary with the new arrays
+        path.unlink(missing_ok=True)
+        _atomic_write(self.npz_path(spec), lambda f: np.savez_compressed(f, **arrays))
         _atomic_write(path, lambda f: f.write(text))
         return path
 

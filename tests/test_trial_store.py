@@ -11,6 +11,7 @@ import pytest
 
 from experiments._blind_trial import TrialResult, TrialSpec
 from experiments._common import _plain
+from experiments import _trial_store as trial_store
 from experiments._trial_store import TrialStore
 
 SCENE = "placed"  # the lead flips this to "blind" once experiments._blind_episode lands
@@ -81,6 +82,27 @@ def test_a_leftover_temp_file_or_an_npz_without_its_json_is_not_done(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith(".")) == \
         [f"{spec.key()}.json", f"{spec.key()}.npz"]
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == [f".{json_path.name}.x1y2.tmp"]
+
+
+def test_a_kill_while_overwriting_a_done_trial_leaves_it_not_done(tmp_path, monkeypatch):
+    store = TrialStore(tmp_path)
+    spec = _spec()
+    store.save(_result(spec))
+    real_write = trial_store._atomic_write
+
+    def killed_before_the_json(path, write):
+        if path.suffix == ".json":
+            raise KeyboardInterrupt  # the kill: the new arrays are in place, the new JSON is not
+        real_write(path, write)
+
+    monkeypatch.setattr(trial_store, "_atomic_write", killed_before_the_json)
+    newer = _result(TrialSpec(spec.object, spec.seed + 7, scene=SCENE))  # other arrays ...
+    newer.summary["seed"] = spec.seed  # ... filed under the same trial
+    with pytest.raises(KeyboardInterrupt):
+        store.save(newer)
+    # the old summary does not pair with the new arrays: the trial is re-run
+    assert not store.has(spec)
+    assert store.pending([spec]) == [spec]
 
 
 def test_pending_after_saving_two_of_three_is_the_third(tmp_path):
