@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 from typing import Any, Dict
 
@@ -42,8 +43,12 @@ def _plain(x: Any) -> Any:
 
 
 def write_summary(directory: Path, summary: Dict[str, Any]) -> Path:
+    """Write ``directory/summary.json`` atomically (a temporary file beside it, then ``os.replace``): an
+    interrupted run leaves the previous summary or none, never half of one."""
     path = directory / "summary.json"
-    path.write_text(json.dumps(_plain(summary), indent=2) + "\n")
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(_plain(summary), indent=2) + "\n")
+    os.replace(tmp, path)
     return path
 
 
