@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The main job with its defaults: set up ./.venv, then run the free-flexion demo (Fig. 9b) into ./out.
+# The main job with its defaults: set up ./.venv, then run the blind sweep-and-grasp with proprioceptive
+# object recognition (paper Section V-D, Figs. 14-15) into ./out/blind_grasp/.
 set -euo pipefail
 source "$(dirname "$0")/_setup_venv.sh"
-python -m experiments.free_flexion "$@"
+python -m experiments.blind_grasp "$@"
