@@ -82,8 +82,9 @@ def _import_ray() -> Any:
     try:
         import ray
     except ImportError as err:
-        raise ImportError("backend='ray' needs Ray, an optional extra of this package: "
-                          "pip install -e .[ray]") from err
+        raise ImportError("backend='ray' needs Ray, an optional extra of this package: pip install -e .[ray] "
+                          "(in the repository root; into its .venv as scripts/test.sh does: "
+                          ".venv/bin/python -m pip install --no-build-isolation -e '.[ray]')") from err
     return ray
 
 
