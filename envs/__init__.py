@@ -6,7 +6,9 @@ Importing this package registers the envs under the ``TendonHand`` namespace:
 * ``TendonHand/FingerBenchAdaptive-v1``: the 50 mm cylinder placed for an adaptive grasp;
 * ``TendonHand/FingerBenchDistalOnly-v1``: the cylinder placed for a distal-only grasp;
 * ``TendonHand/HandGrasp-v0``: the whole hand on the RB5-850 arm grasps, lifts and holds a library object
-  (:class:`~envs.hand_grasp.HandGraspEnv`; the core env of robot + task is :mod:`envs.core`).
+  (:class:`~envs.hand_grasp.HandGraspEnv`; the core env of robot + task is :mod:`envs.core`);
+* ``TendonHand/BlindGrasp-v0``: the hand on the arm finds an object in a search area by sweeping, without
+  vision, then grasps, lifts and holds it (:class:`~envs.blind_grasp.BlindGraspEnv`).
 
 All take the :class:`~envs.finger_bench.FingerBenchEnv` keyword options (``stiffness``, ``preload``,
 ``orientation``, ...). ``envs`` never imports ``policies``.
@@ -26,5 +28,7 @@ for _suffix, _obj in (("", None), ("Adaptive", "adaptive"), ("DistalOnly", "dist
 # the hand on the arm: steps run 1000 / control_hz ticks; the task truncates at its own max_seconds
 register(id="TendonHand/HandGrasp-v0", entry_point="envs.hand_grasp:HandGraspEnv")
 ENV_IDS.append("TendonHand/HandGrasp-v0")
+register(id="TendonHand/BlindGrasp-v0", entry_point="envs.blind_grasp:BlindGraspEnv")
+ENV_IDS.append("TendonHand/BlindGrasp-v0")
 
 __all__ = ["ENV_IDS", "FingerBenchEnv"]

@@ -322,6 +322,9 @@ class TendonHandEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array" or self.sim is None:
             return None
+        camera = getattr(self.task, "camera", None)  # a task's fixed camera, else one that follows the hand
+        if camera is not None:
+            return self.sim.render(**camera)
         pos, _ = self.arm.ee_pose()
         return self.sim.render(target=tuple(pos), distance=0.6, yaw=45.0, pitch=-25.0)
 

@@ -87,11 +87,17 @@ def grasp_pose(centre: Sequence[float], size: Sequence[float], palm_x: float, pa
 
 # ---------------------------------------------------------------------------------------- the blind sweep
 # The sweep pose (issue 10; paper Fig. 14b): palm vertical, fingers pointing down at the table, palmar face
-# toward +x (away from the arm), thumb side toward -y. A palmar sweep moves the hand along +x (the object meets
-# the palmar side of the fingers and extends them: tension rises), a dorsal sweep along -x (it meets their
-# backs and flexes them: tension falls). The four fingers side by side across the sweep (21 mm pitch) say
-# where along y the object is; the palm stays above every object of the library (the fingers' 150 mm reach).
-SWEEP_ROTATION = _rot_columns((0.0, 0.0, -1.0), (0.0, -1.0, 0.0), (-1.0, 0.0, 0.0))  # columns x_p, y_p, z_p
+# toward +y, thumb side toward +x (away from the arm). A palmar sweep moves the hand along +y (the object meets
+# the palmar side of the fingers and extends them: tension rises), a dorsal sweep along -y (it meets their
+# backs and flexes them: tension falls). The four fingers side by side along x (21 mm pitch) say where along x
+# the object is; the palm stays above every object of the library (the fingers reach 205 mm below the wrist).
+# (The mirror pose, palmar face toward +x, puts the RB5's wrist joints at their +-3.14 rad limits.)
+SWEEP_ROTATION = _rot_columns((0.0, 0.0, -1.0), (1.0, 0.0, 0.0), (0.0, -1.0, 0.0))  # columns x_p, y_p, z_p
+# The blind grasp's pose: the same palmar direction (+y), fingers along +x, thumb side up: HandGrasp's
+# sideways grasp turned 90 deg about the vertical, reached from the sweep pose by turning the hand -90 deg
+# about its palm normal.
+SIDE_GRASP_ROTATION = _rot_columns((1.0, 0.0, 0.0), (0.0, 0.0, 1.0), (0.0, -1.0, 0.0))
+PALMAR = np.array([0.0, 1.0, 0.0])  # world direction the palmar face looks in both poses
 SWEEP_TIP_HEIGHT = 0.020  # m: lowest fingertip above the table (clears the spheres' 12 mm support bases)
 
 
@@ -102,7 +108,7 @@ class SearchArea:
     sweep plans for [m]."""
 
     centre: Tuple[float, float] = (0.5, 0.0)
-    half: Tuple[float, float] = (0.06, 0.07)
+    half: Tuple[float, float] = (0.07, 0.07)
     max_radius: float = 0.045
 
     def __post_init__(self) -> None:
@@ -115,41 +121,83 @@ class SearchArea:
         return all(abs(float(xy[i]) - self.centre[i]) <= self.half[i] + 1e-12 for i in range(2))
 
 
-def finger_tip_reach(hand: HandParams = DEFAULT_HAND) -> Tuple[float, float]:
-    """The farthest fingertip at the fingers' rest angles (Table I's initial angle at both joints), from the numpy
-    forward kinematics: (its palm-frame x [m], how far it curls palmar of the palm's mid-plane, -z_p [m])."""
-    best = (0.0, 0.0)
+DORSAL_TILT = math.radians(25.0)  # the dorsal sweep's tilt (see sweep_rotation)
+
+
+def sweep_rotation(direction: int, tilt: float = DORSAL_TILT) -> np.ndarray:
+    """The hand's orientation on a lane: :data:`SWEEP_ROTATION` for a palmar sweep (+1); for a dorsal one (-1)
+    the fingers tilted ``tilt`` [rad] toward the sweep (-y), so that their curled tips lead and meet the object
+    low, where a push turns the finger about its MCP (flexion) and slides the object rather than tipping it; an
+    untilted hand meets a tall object first with the backs of its proximal phalanges, next to the MCP axes,
+    and pushes the object over before any finger's tension falls."""
+    if direction not in (1, -1):
+        raise ValueError(f"direction must be +1 (palmar) or -1 (dorsal), got {direction!r}")
+    if direction > 0:
+        return SWEEP_ROTATION
+    c, s = math.cos(-tilt), math.sin(-tilt)
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    return rx @ SWEEP_ROTATION
+
+
+def finger_tips(hand: HandParams = DEFAULT_HAND) -> np.ndarray:
+    """The four fingertips (4, 3) in the palm frame [m] at the fingers' rest angles (Table I's initial angle at
+    both joints; the preload flexes them a few degrees more), from the numpy forward kinematics."""
+    tips = []
     for i, f in enumerate(hand.fingers):
         frames = finger_frames(i, np.array([f.initial_angle]), np.array([f.initial_angle]), hand)
         r, p = frames["distal"]
-        tip = p[0] + r[0] @ np.array([f.distal_length, 0.0, 0.0])
-        if tip[0] > best[0]:
-            best = (float(tip[0]), float(-tip[2]))
-    return best
+        tips.append(p[0] + r[0] @ np.array([f.distal_length, 0.0, 0.0]))
+    return np.asarray(tips)
 
 
 def sweep_lanes(area: SearchArea, lanes: int = 3) -> List[Tuple[float, int]]:
-    """The sweep's lanes as (palm-origin y [m], direction): palmar (+1, along +x) first, then alternating
-    (paper: palmar, dorsal, palmar), evenly spread over the area's y extent (the finger row spans 79 mm)."""
+    """The sweep's lanes as (palm-origin x [m], direction along y): palmar (+1) first, then alternating (paper:
+    palmar, dorsal, palmar), evenly spread over the area's x extent (the finger row spans 79 mm), from the far
+    side toward the arm: the thumb hangs 36-110 mm beyond the index (+x) and 100-145 mm above the table, where
+    it would meet a tall object that the fingers of its lane pass by; lanes in this order leave it over ground
+    already searched."""
     if isinstance(lanes, bool) or not isinstance(lanes, int) or lanes < 1:
         raise ValueError(f"lanes must be a positive int, got {lanes!r}")
-    cy, hy = area.centre[1], area.half[1]
-    ys = [cy] if lanes == 1 else list(np.linspace(cy - hy, cy + hy, lanes))
-    return [(float(y), 1 if k % 2 == 0 else -1) for k, y in enumerate(ys)]
+    cx, hx = area.centre[0], area.half[0]
+    xs = [cx] if lanes == 1 else list(np.linspace(cx + hx, cx - hx, lanes))
+    return [(float(x), 1 if k % 2 == 0 else -1) for k, x in enumerate(xs)]
 
 
-def sweep_x_range(area: SearchArea, hand: HandParams = DEFAULT_HAND, margin: float = 0.01) -> Tuple[float, float]:
-    """Palm-origin x [m] where a sweep starts and ends: before the first, the fingers' palmar side is
-    ``margin`` short of the nearest possible object surface; after the last, their dorsal side (the palm's back,
-    ``palm.thickness / 2`` behind the origin) is ``margin`` past the farthest."""
-    _, palmar = finger_tip_reach(hand)
-    pad = hand.pad.thickness
-    lo = area.centre[0] - area.half[0] - area.max_radius - palmar - pad - margin
-    hi = area.centre[0] + area.half[0] + area.max_radius + hand.palm.thickness / 2.0 + margin
+def sweep_height(rotation: np.ndarray = SWEEP_ROTATION, hand: HandParams = DEFAULT_HAND,
+                 tip_height: float = SWEEP_TIP_HEIGHT) -> float:
+    """Palm-origin z [m] on a lane held at ``rotation``: the lowest fingertip ``tip_height`` above the table."""
+    return tip_height - float(np.min((finger_tips(hand) @ np.asarray(rotation).T)[:, 2]))
+
+
+def sweep_leads(rotation: np.ndarray, hand: HandParams = DEFAULT_HAND) -> Tuple[float, float]:
+    """How far the hand reaches ahead of its palm origin along +y and along -y [m] at ``rotation``, below the
+    palm (where objects are): the fingers' palmar side (their tips plus the pad), their dorsal side (tips plus
+    half a finger) and the palm's faces."""
+    tips_y = (finger_tips(hand) @ np.asarray(rotation).T)[:, 1]
+    half_finger = max(f.thickness for f in hand.fingers) / 2.0
+    palm = hand.palm.thickness / 2.0
+    return (max(float(tips_y.max()) + hand.pad.thickness, palm),
+            max(-(float(tips_y.min()) - half_finger), palm))
+
+
+def sweep_y_range(area: SearchArea, hand: HandParams = DEFAULT_HAND, margin: float = 0.01) -> Tuple[float, float]:
+    """Palm-origin y [m] between which the lanes run: at the low end the palmar sweep's leading side is
+    ``margin`` short of the nearest possible object surface, at the high end the dorsal sweep's leading side
+    is ``margin`` beyond the farthest (each lane is clear of every object at both of its ends)."""
+    lead_palmar = max(sweep_leads(sweep_rotation(d), hand)[0] for d in (1, -1))
+    lead_dorsal = max(sweep_leads(sweep_rotation(d), hand)[1] for d in (1, -1))
+    lo = area.centre[1] - area.half[1] - area.max_radius - lead_palmar - margin
+    hi = area.centre[1] + area.half[1] + area.max_radius + lead_dorsal + margin
     return lo, hi
 
 
-def sweep_height(hand: HandParams = DEFAULT_HAND, tip_height: float = SWEEP_TIP_HEIGHT) -> float:
-    """Palm-origin z [m] of the sweep: the lowest fingertip ``tip_height`` above the table."""
-    reach, _ = finger_tip_reach(hand)
-    return tip_height + reach
+def side_grasp_pose(axis_xy: Sequence[float], front_y: float, width: float, height: float,
+                    palm_half_thickness: float, approach_gap: float) -> np.ndarray:
+    """Palm-origin position (3,) [m] of the blind grasp (orientation :data:`SIDE_GRASP_ROTATION`) for an
+    upright object whose axis is at ``axis_xy`` [m] and whose surface facing the hand (-y) is at ``front_y``:
+    HandGrasp's placement (the object at palm x :func:`power_grasp_x`, ``approach_gap`` off the palmar face,
+    the hand's mid-plane at ``height``) turned to the +y approach."""
+    palm_x = power_grasp_x((width, width, 0.1))
+    x = float(axis_xy[0]) - palm_x
+    y = float(front_y) - approach_gap - palm_half_thickness
+    return np.array([x, y, float(height)])

@@ -1,0 +1,513 @@
+"""The rule-based blind sweep-and-grasp (paper Section V-D, Fig. 14; issue 10 item 2): the baseline of
+``TendonHand/BlindGrasp-v0``.
+
+Sequence, as in the paper:
+
+1. **Preload**: every PSF channel flexes until its tendon holds the preload tension (2.5 N, the state
+   machine's PRELOAD; the paper flexes for 50 ms) and then holds, so that a push in either direction shows:
+   forced extension raises the tension, forced flexion lowers it (Fig. 13a; the state machine's disturbance
+   detection in HOLD).
+2. **Sweeps**: palmar, dorsal, palmar lanes across the search area (:func:`hand_urdf.grasp_geometry.sweep_lanes`)
+   with the fingers pointing down, 20 mm above the table.
+3. **Localisation** by the first disturbance: the fingers that report it say where the object is across
+   the sweep (their mean x: the fingers sit 21 mm apart), the hand's position when it has stopped says where
+   its surface is along the sweep.
+4. **Approach**: after a palmar contact the hand backs off, rises, turns its fingers from down to along +x
+   and comes down over the object from above (the pre-grasp pose of HandGrasp, turned to face +y); after a
+   dorsal contact it first goes round to the object's other side ("from behind") and sweeps palmar onto it
+   again, which locates the surface it will grasp.
+5. **Grasp**: the coordinator's grasp layer (thumb opposition, contact-pause, loading with rigidity
+   evaluation, halting on soft objects), then the lift and the hold (as
+   :class:`experiments._controllers.RuleBasedHandGrasp` does from a known pose).
+
+Two halves, as on the real hand: the **device** half (``reset(calibration)``, ``__call__(reading) ->
+(duties (5,), cmc_duty)``) runs every 1 ms tick on the raw readings; the **host** half (``act(obs,
+control_dt) -> action (12,)``) runs at the control rate on the observation and on what the device reports
+(its events, phase and lift flag: what the serial link carries). The host knows the hand's pose from the
+arm's encoders (``obs["arm_joints"]``, forward kinematics :func:`hand_urdf.arm.palm_pose`) and nothing about the
+object. The device's coordinator is :class:`policies.coordinator.HandCoordinator` or any object with its
+interface (``coordinator_factory``: the C firmware for software in the loop).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from hand_urdf.arm import palm_pose
+from hand_urdf.channels import PSF_CHANNELS
+from hand_urdf.grasp_geometry import (DORSAL_TILT, SIDE_GRASP_ROTATION, SWEEP_ROTATION, SearchArea,
+                                      side_grasp_pose, sweep_height, sweep_leads, sweep_lanes, sweep_rotation,
+                                      sweep_y_range)
+from hand_urdf.kinematics import finger_mcp_origin
+from hand_urdf.params import DEFAULT_HAND, HandParams
+
+from .coordinator import GraspConfig, GraspType, HandCommand, HandCoordinator, HandEvent, Phase
+from .reference_tables import channel_tables
+from .state_machine import Command, Event, Thresholds
+
+# the env's action layout (envs.core; a test checks they agree): 5 duties, CMC duty, EE linear, EE angular
+ACTION_SIZE = 12
+LINEAR = slice(6, 9)
+ANGULAR = slice(9, 12)
+N = len(PSF_CHANNELS)
+DISTURBANCES = (Event.FORCED_EXTENSION, Event.FORCED_FLEXION, Event.SUPPORT_LOST)
+GIVE_UP = ("ABORTED", "OPPOSE_TIMEOUT", "CLOSE_TIMEOUT", "LOAD_TIMEOUT")  # the grasp layer's failures
+_TABLES: Dict[str, list] = {}
+
+
+def _tables(orientation: str) -> list:
+    if orientation not in _TABLES:
+        _TABLES[orientation] = channel_tables(orientation=orientation)
+    return _TABLES[orientation]
+
+
+class Stage(enum.IntEnum):
+    """The host's stage."""
+
+    PRELOAD = 0  # the device preloads; the arm waits
+    SWEEP = 1  # moving along a lane, watching
+    STOPPING = 2  # a disturbance: the arm stops, the object comes to rest
+    AROUND = 3  # after a dorsal contact: to the object's other side, re-preload
+    RESWEEP = 4  # the short palmar sweep onto it
+    PROBE = 11  # back off, shift half a finger pitch across, touch again: halves the across-sweep error
+    APPROACH = 5  # back off, rise, turn, over the object
+    DESCEND = 6  # down onto the grasp pose (the thumb opposed)
+    GRASP = 7  # the grasp layer runs; waiting for the lift flag
+    LIFT = 8
+    HOLD = 9
+    DONE = 10  # nothing found, or the grasp failed: the host has stopped
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """The sweep-and-grasp's constants (SI: m, m/s, s)."""
+
+    area: SearchArea = SearchArea()
+    lanes: int = 3
+    sweep_speed: float = 0.08  # m/s along a lane
+    travel_speed: float = 0.25  # m/s between poses (the arm's collaborative limit, BlindGrasp's ee_speed)
+    turn_speed: float = 1.0  # rad/s (the arm's limit)
+    dorsal_tilt: float = DORSAL_TILT  # rad: fingers tilted toward a dorsal sweep (grasp_geometry.sweep_rotation)
+    # m: where the located surface is, from the palm origin along the sweep once the hand has stopped on it: the
+    # preloaded fingers' palmar side (their curl and pad, a few degrees more flexed than at rest)
+    palmar_reach: float = 0.046
+    settle_steps: int = 5  # control steps the arm gets to stop after a disturbance
+    back_off: float = 0.03  # m backed off the surface before rising
+    clear_height: float = 0.14  # m: fingertips this high clear every object of the library
+    approach_gap: float = 0.008  # m between the palmar face and the object at the grasp pose
+    grasp_height: float = 0.047  # m: palm mid-plane height of the grasp (objects 59-100 mm tall)
+    width_guess: float = 0.065  # m: the object's width for the placement (the library's 50-90 mm)
+    descent: float = 0.15  # m above the grasp pose where the thumb opposes (HandGrasp's DESCENT)
+    descent_speed: float = 0.1
+    grasp_settle_steps: int = 10  # after the descent, before the grasp command
+    grasp_timeout: float = 6.0  # s from the grasp command to the lift flag
+    lift_height: float = 0.05
+    lift_speed: float = 0.05
+    resweep_length: float = 0.08  # m of palmar re-sweep beyond the object's expected surface
+    probe_back: float = 0.02  # m backed off before the probing touch
+    probe_length: float = 0.04  # m of probing travel (from backed off to beyond the surface)
+    tolerance: float = 1.0e-3  # m: the last pose of a move is reached
+    angle_tolerance: float = math.radians(1.0)
+    via_tolerance: float = 5.0e-3  # m: a pose on the way is passed
+    via_angle_tolerance: float = math.radians(3.0)
+
+
+@dataclass
+class Located:
+    """Where the sweep found the object."""
+
+    side: str  # "palmar" / "dorsal"
+    fingers: Tuple[int, ...]  # channels that reported the disturbance
+    tick: int  # the first disturbance
+    x: float = math.nan  # m: the object's axis across the sweep (mean of the fingers' x)
+    surface_y: float = math.nan  # m: the surface the hand stopped on
+    probed: bool = False  # the half-pitch probe refined x
+
+
+@dataclass
+class SweepRecord:
+    """What happened, for the experiments' logs."""
+
+    stages: List[Tuple[int, str]] = field(default_factory=list)  # (host step, stage name)
+    disturbances: List[Tuple[int, int, str]] = field(default_factory=list)  # (channel, tick, Event name)
+    hand_events: List[Tuple[int, str, int]] = field(default_factory=list)  # (tick, HandEvent name, arg)
+    located: List[Located] = field(default_factory=list)
+
+
+def _rotvec(r: np.ndarray) -> np.ndarray:
+    """Rotation vector (3,) [rad] of a rotation matrix."""
+    c = max(-1.0, min(1.0, (float(np.trace(r)) - 1.0) / 2.0))
+    angle = math.acos(c)
+    if angle < 1e-9:
+        return np.zeros(3)
+    w = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    if math.pi - angle < 1e-6:  # 180 deg: the axis from the symmetric part
+        axis = np.sqrt(np.maximum((np.diag(r) + 1.0) / 2.0, 0.0))
+        return angle * axis
+    return angle * w / (2.0 * math.sin(angle))
+
+
+class SweepAndGrasp:
+    """The rule-based blind sweep-and-grasp (module docstring). ``config``: :class:`SweepConfig`;
+    ``thresholds``: the device's per-channel thresholds (the sweep watches with them; e.g.
+    :data:`policies.coordinator.HAND_THRESHOLDS`); ``grasp_config``: the grasp layer's; ``ee_speed`` /
+    ``ee_angular_speed``: the env's action scales; ``coordinator_factory``: builds the device's coordinator
+    from (tables, calibration pairs, metres per count, thresholds, grasp config)."""
+
+    def __init__(self, config: SweepConfig = SweepConfig(), thresholds: Thresholds | Sequence[Thresholds] = Thresholds(),
+                 grasp_config: GraspConfig = GraspConfig(), ee_speed: float = 0.25, ee_angular_speed: float = 1.0,
+                 hand: HandParams = DEFAULT_HAND, coordinator_factory: Optional[Callable[..., Any]] = None,
+                 observation: str = "calibrated") -> None:
+        if not isinstance(config, SweepConfig):
+            raise TypeError(f"config must be a SweepConfig, got {type(config).__name__}")
+        if observation not in ("calibrated", "raw"):
+            raise ValueError(f"observation must be the env's, 'calibrated' or 'raw', got {observation!r}")
+        for name, v in (("sweep_speed", config.sweep_speed), ("travel_speed", config.travel_speed),
+                        ("descent_speed", config.descent_speed), ("lift_speed", config.lift_speed)):
+            if not 0.0 < v <= ee_speed:
+                raise ValueError(f"{name} must be in (0, ee_speed = {ee_speed}] m/s, got {v}")
+        if not 0.0 < config.turn_speed <= ee_angular_speed:
+            raise ValueError(f"turn_speed must be in (0, ee_angular_speed = {ee_angular_speed}] rad/s")
+        self.config = config
+        self.thresholds = thresholds
+        self.grasp_config = grasp_config
+        self.ee_speed, self.ee_angular_speed = float(ee_speed), float(ee_angular_speed)
+        self.hand = hand
+        self.factory = coordinator_factory or HandCoordinator
+        self.observation = observation
+        self.lanes = sweep_lanes(config.area, config.lanes)
+        self.y_range = sweep_y_range(config.area, hand)
+        self._rot = {d: sweep_rotation(d, config.dorsal_tilt) for d in (1, -1)}
+        self._z = {d: sweep_height(self._rot[d], hand) for d in (1, -1)}
+        self.z_sweep = self._z[1]
+        # dorsal: the tilted fingers' backs lead; the object's +y surface is about there when the hand stops
+        self._dorsal_reach = sweep_leads(self._rot[-1], hand)[1]
+        # each finger's offset across the sweep (palm y_p) and the thumb's (its CMC base: the IP's own reach)
+        self._finger_yp = [float(finger_mcp_origin(i, hand)[1]) for i in range(4)] + [float(hand.palm.thumb_base[1])]
+        self.coordinator: Any = None
+
+    # ================================================================== device half (1 kHz)
+    def reset(self, calibration) -> None:
+        self.calibration = calibration
+        self.coordinator = self.factory(_tables("sideways"), list(calibration.pairs), calibration.metres_per_count,
+                                        self.thresholds, grasp=self.grasp_config)
+        self._finger_cmds: List[Command] = [Command.PRELOAD]  # the host's per-finger commands, one per tick
+        self._hand_cmd = HandCommand.NONE
+        self._grasping = False
+        self.preloaded = [False] * N
+        self.released = [False] * N
+        self.lift = False
+        self.phase = Phase.IDLE
+        self.events: List[Tuple[int, int, Event]] = []  # (channel, tick, event): the device's reports
+        self.record = SweepRecord()
+        # host
+        self.stage = Stage.PRELOAD
+        self.step_count = 0
+        self.lane = 0
+        self.found: Optional[Located] = None
+        self._wait = 0
+        self._goals: List[Tuple[np.ndarray, np.ndarray, float]] = []
+        self._grasp_step = 0
+        self.lifted = 0.0
+        self._confirmed = False
+        self._opposing = False
+        self._stage_entered = 0
+        self.tick = 0
+        self._armed = False
+        self._armed_lane = False
+        self._watch_from = 0
+        self._rearming = False
+
+    def __call__(self, r) -> Tuple[np.ndarray, float]:
+        c = self.coordinator
+        self.tick = r.tick
+        if not self._grasping:
+            cmd = self._finger_cmds.pop(0) if self._finger_cmds else None
+            target = self.grasp_config.of(GraspType.POWER).cmc_target
+            out = c.step(r.codes, r.counts, r.tick, None if cmd is None else [cmd] * N, r.cmc_counts, target,
+                         self._opposing)
+            for i, t, e in out.events:
+                self.events.append((i, t, e))
+                if e == Event.PRELOADED:
+                    self.preloaded[i] = True
+                elif e == Event.RELEASED:
+                    self.released[i] = True
+                elif e in DISTURBANCES:
+                    self.record.disturbances.append((i, t, e.name))
+            return np.array([float(f.duty) for f in out.fingers]), float(out.cmc_duty)
+        out = c.grasp_step(r.codes, r.counts, r.tick, r.cmc_counts, self._hand_cmd)
+        self._hand_cmd = HandCommand.NONE
+        self.lift = out.lift
+        self.phase = out.phase
+        self.record.hand_events.extend((t, HandEvent(e).name, a) for t, e, a in out.hand_events)
+        return np.array([float(f.duty) for f in out.hand.fingers]), float(out.hand.cmc_duty)
+
+    def estimates(self) -> list:
+        return self.coordinator.estimates_all()
+
+    # ================================================================== host half (control rate)
+    @property
+    def finished(self) -> bool:
+        """The host has stopped (nothing found, or the grasp gave up): nothing more will happen."""
+        return self.stage == Stage.DONE
+
+    def _enter(self, stage: Stage) -> None:
+        self.stage = stage
+        self._stage_entered = self.step_count
+        self.record.stages.append((self.step_count, stage.name))
+
+    def _pose(self, obs) -> Tuple[np.ndarray, np.ndarray]:
+        return palm_pose(np.asarray(obs["arm_joints"], dtype=float))
+
+    def _drive(self, obs, goal_p: np.ndarray, goal_r: np.ndarray, speed: float, dt: float,
+               via: bool = False) -> Tuple[np.ndarray, bool]:
+        """Action moving the palm origin toward ``goal_p`` (3,) and the hand toward ``goal_r`` (3, 3) at up to
+        ``speed`` [m/s] and turn_speed; and whether the pose is reached (within the tolerances)."""
+        p, r = self._pose(obs)
+        a = np.zeros(ACTION_SIZE, dtype=np.float32)
+        err = goal_p - p
+        dist = float(np.linalg.norm(err))
+        rv = _rotvec(goal_r @ r.T)
+        ang = float(np.linalg.norm(rv))
+        cfg = self.config
+        if dist > 0:
+            v = min(speed, dist / dt * 0.5)  # no overshoot within a step; the arm's profile smooths the rest
+            a[LINEAR] = (err / dist * v / self.ee_speed).astype(np.float32)
+        if ang > 0:
+            w = min(cfg.turn_speed, ang / dt * 0.5)
+            a[ANGULAR] = (rv / ang * w / self.ee_angular_speed).astype(np.float32)
+            # the env turns the hand about its TCP: keep the palm origin on its way meanwhile
+        if via:
+            return a, dist < cfg.via_tolerance and ang < cfg.via_angle_tolerance
+        return a, dist < cfg.tolerance and ang < cfg.angle_tolerance
+
+    def _follow(self, obs, dt: float) -> Tuple[np.ndarray, bool]:
+        """Drive along the queued goals; True once the last is reached."""
+        while self._goals:
+            p, r, v = self._goals[0]
+            a, done = self._drive(obs, p, r, v, dt, via=len(self._goals) > 1)
+            if not done:
+                return a, False
+            self._goals.pop(0)
+        return np.zeros(ACTION_SIZE, dtype=np.float32), True
+
+    def _new_disturbance(self, since_tick: int) -> List[Tuple[int, int, Event]]:
+        return [(i, t, e) for i, t, e in self.events if e in DISTURBANCES and t >= since_tick]
+
+    def _lane_goals(self, k: int) -> None:
+        x, direction = self.lanes[k]
+        lo, hi = self.y_range
+        start, end = (lo, hi) if direction > 0 else (hi, lo)
+        cfg = self.config
+        rot, z = self._rot[direction], self._z[direction]
+        self._goals = [(np.array([x, start, z]), rot, cfg.travel_speed), (np.array([x, end, z]), rot, cfg.sweep_speed)]
+
+    def act(self, obs: Dict[str, np.ndarray], control_dt: float) -> np.ndarray:
+        """The host's action for the next step (the device sets the duties; the host moves the arm)."""
+        self.step_count += 1
+        cfg = self.config
+        s = self.stage
+        zero = np.zeros(ACTION_SIZE, dtype=np.float32)
+        if s == Stage.PRELOAD:
+            if all(self.preloaded):
+                self._wait += 1
+                # the state machine takes its hold baseline hold_settle ticks after PRELOADED
+                if self._wait * control_dt * 1000.0 > 80:
+                    self._wait = 0
+                    self._lane_goals(self.lane)
+                    self._armed_lane = True  # preloaded in this lane's pose
+                    self._enter(Stage.SWEEP)
+            return zero
+        if s in (Stage.SWEEP, Stage.RESWEEP):
+            if len(self._goals) == 1 and not self._armed:  # watching only while moving along the lane
+                # a fresh hold baseline in the lane's pose (gravity on the fingers changes with the tilt)
+                if not self._armed_lane and not self._rearm(control_dt):
+                    return zero
+                self._armed = True
+                self._watch_from = self.tick
+            hits = self._new_disturbance(self._watch_from) if self._armed else []
+            if hits:
+                self._located(obs, hits, s)
+                self._enter(Stage.STOPPING)
+                return zero
+            a, done = self._follow(obs, control_dt)
+            if done:
+                if s == Stage.RESWEEP or self.lane + 1 >= len(self.lanes):
+                    self._enter(Stage.DONE)  # nothing found
+                    return zero
+                self.lane += 1
+                self._armed = False
+                self._armed_lane = False
+                self._lane_goals(self.lane)
+            return a
+        if s == Stage.STOPPING:
+            self._wait += 1
+            if self._wait < cfg.settle_steps:
+                return zero
+            self._wait = 0
+            p, r = self._pose(obs)
+            f = self.found
+            if f.side == "palmar" and not f.probed:
+                f.surface_y = float(p[1] + cfg.palmar_reach)
+                # the probe: the first finger's neighbour on the other side of it comes where it was, shifted
+                # half a pitch; whichever of the two touches first is nearer the object's axis
+                j = f.fingers[0]
+                shift = 0.5 * self.hand.palm.finger_pitch * (1.0 if j != 0 else -1.0)
+                back = np.array([p[0], p[1] - cfg.probe_back, p[2]])
+                self._goals = [(back, r, cfg.travel_speed), (back + np.array([shift, 0.0, 0.0]), r, cfg.travel_speed)]
+                self._probe = (f, shift, p[1] + cfg.probe_length - cfg.probe_back)
+                self._armed = False
+                self._enter(Stage.PROBE)
+            elif f.side == "palmar":
+                f.surface_y = float(p[1] + cfg.palmar_reach)
+                self._plan_approach(p)
+                self._finger_cmds = [Command.OPEN]
+                self._enter(Stage.APPROACH)
+            else:
+                f.surface_y = float(p[1] - self._dorsal_reach)  # the object's +y side
+                self._plan_around(p)
+                self._enter(Stage.AROUND)
+            return zero
+        if s == Stage.PROBE:
+            f, shift, end = self._probe
+            if not self._armed:
+                a, done = self._follow(obs, control_dt)
+                if not done:
+                    return a
+                if not self._rearm(control_dt):
+                    return zero
+                p, r = self._pose(obs)
+                self._goals = [(np.array([p[0], end, p[2]]), r, cfg.sweep_speed)]
+                self._armed = True
+                self._watch_from = self.tick
+                return zero
+            hits = self._new_disturbance(self._watch_from)
+            if hits:
+                first = min(t for _, t, _ in hits)
+                k = min((i for i, t, _ in hits if t == first and i < 4), default=None)
+                if k is not None:
+                    p, r = self._pose(obs)
+                    x_k = float(p[0] + r[0, 1] * self._finger_yp[k])
+                    f.x = 0.5 * (f.x + x_k)
+                f.probed = True
+                self._armed = False
+                self._enter(Stage.STOPPING)
+                return zero
+            a, done = self._follow(obs, control_dt)
+            if done:  # it did not touch again (pushed away?): go on with the first estimate
+                f.probed = True
+                self._armed = False
+                self._enter(Stage.STOPPING)
+            return a
+        if s == Stage.AROUND:
+            a, done = self._follow(obs, control_dt)
+            if done:
+                if self._rearm(control_dt):
+                    p, _ = self._pose(obs)
+                    end = self.found.surface_y + cfg.resweep_length
+                    self._goals = [(np.array([p[0], end, self.z_sweep]), SWEEP_ROTATION, cfg.sweep_speed)]
+                    self._armed = True
+                    self._watch_from = self.tick
+                    self._enter(Stage.RESWEEP)
+                return zero
+            return a
+        if s == Stage.APPROACH:
+            a, done = self._follow(obs, control_dt)
+            if len(self._goals) <= 1:
+                self._opposing = True  # over the object: oppose the thumb in free space
+            if done:
+                cal = self.calibration
+                target = self.grasp_config.of(GraspType.POWER).cmc_target
+                rot = float(obs["thumb_rotation"][0])
+                counts = (rot - cal.cmc_range[0]) * cal.cmc_counts_per_rad if self.observation == "calibrated" else rot
+                if abs(counts - target) <= self.grasp_config.cmc_tolerance:
+                    p, _ = self._pose(obs)
+                    self._goals = [(p - np.array([0.0, 0.0, cfg.descent]), SIDE_GRASP_ROTATION, cfg.descent_speed)]
+                    self._enter(Stage.DESCEND)
+                return zero
+            return a
+        if s == Stage.DESCEND:
+            a, done = self._follow(obs, control_dt)
+            if done:
+                self._wait += 1
+                if self._wait > cfg.grasp_settle_steps:
+                    self._wait = 0
+                    self._grasping = True
+                    self._hand_cmd = HandCommand.GRASP_POWER
+                    self._enter(Stage.GRASP)
+                return zero
+            return a
+        if s == Stage.GRASP:
+            if self.lift:
+                self._enter(Stage.LIFT)
+            elif (self.step_count - self._stage_entered) * control_dt > cfg.grasp_timeout or any(
+                    e in GIVE_UP for _, e, _ in self.record.hand_events):
+                self._enter(Stage.DONE)  # the grasp layer aborted or timed out: released, nothing more to do
+            return zero
+        if s == Stage.LIFT:
+            a = zero.copy()
+            if self.lifted < cfg.lift_height:
+                v = min(cfg.lift_speed, (cfg.lift_height - self.lifted) / control_dt)
+                a[LINEAR.start + 2] = v / self.ee_speed
+                self.lifted += v * control_dt
+            elif not self._confirmed and self.phase == Phase.READY:
+                self._hand_cmd = HandCommand.LIFTED
+                self._confirmed = True
+                self._enter(Stage.HOLD)
+            return a
+        return zero
+
+    def _rearm(self, control_dt: float) -> bool:
+        """STOP then PRELOAD every channel and wait until each holds again and has taken its hold baseline;
+        True once done (call every step while the hand stands still)."""
+        if not self._rearming:
+            self._rearming = True
+            self.preloaded = [False] * N
+            self._finger_cmds = [Command.STOP, Command.PRELOAD]
+            self._wait = 0
+            return False
+        if all(self.preloaded):
+            self._wait += 1
+            # the state machine takes its baseline hold_settle (50) ticks after PRELOADED
+            if self._wait * control_dt * 1000.0 > 80:
+                self._wait = 0
+                self._rearming = False
+                return True
+        return False
+
+    def _located(self, obs, hits, stage: Stage) -> None:
+        first = min(t for _, t, _ in hits)
+        fingers = tuple(sorted({i for i, t, _ in hits if t <= first + 30}))
+        direction = 1 if stage == Stage.RESWEEP else self.lanes[self.lane][1]
+        p, r = self._pose(obs)
+        # each finger's x in the world: the palm origin plus its lateral offset along the palm's y axis
+        xs = [float(p[0] + r[0, 1] * self._finger_yp[i]) for i in fingers]
+        self.found = Located("palmar" if direction > 0 else "dorsal", fingers, first, x=float(np.mean(xs)))
+        self.record.located.append(self.found)
+
+    def _plan_approach(self, p: np.ndarray) -> None:
+        """Back off, rise, turn the fingers to +x, go over the object's grasp pose (``descent`` above it)."""
+        cfg, f = self.config, self.found
+        up = cfg.clear_height + (self.z_sweep - 0.020)
+        back = np.array([p[0], p[1] - cfg.back_off, p[2]])
+        high = np.array([p[0], p[1] - cfg.back_off, up])
+        grasp = side_grasp_pose((f.x, 0.0), f.surface_y, cfg.width_guess, cfg.grasp_height,
+                                self.hand.palm.thickness / 2.0, cfg.approach_gap)
+        over = grasp + np.array([0.0, 0.0, cfg.descent])
+        self._goals = [(back, SWEEP_ROTATION, cfg.travel_speed), (high, SWEEP_ROTATION, cfg.travel_speed),
+                       (high, SIDE_GRASP_ROTATION, cfg.travel_speed), (over, SIDE_GRASP_ROTATION, cfg.travel_speed)]
+
+    def _plan_around(self, p: np.ndarray) -> None:
+        """After a dorsal contact: rise, go past the object's far (-y) side, centred on it across the sweep,
+        come down to the sweep height (the re-sweep then runs palmar onto it)."""
+        cfg, f = self.config, self.found
+        up = cfg.clear_height + (self.z_sweep - 0.020)
+        y0 = f.surface_y - 2.0 * cfg.area.max_radius - cfg.palmar_reach - 0.01
+        self._goals = [(np.array([p[0], p[1], up]), self._rot[-1], cfg.travel_speed),
+                       (np.array([f.x, y0, up]), SWEEP_ROTATION, cfg.travel_speed),
+                       (np.array([f.x, y0, self.z_sweep]), SWEEP_ROTATION, cfg.travel_speed)]
