@@ -54,8 +54,18 @@ def _same(a: TrialResult, b: TrialResult) -> None:
 
 
 @pytest.fixture(scope="module")
-def pool_results():
-    """The two real trials on the process pool (two workers)."""
+def inline_result(tmp_path_factory):
+    """The first real trial run in this process (workers=1), saved through a store; and that store."""
+    store = TrialStore(tmp_path_factory.mktemp("inline_trials"))
+    (result,) = run_trials(SPECS[:1], workers=1, on_result=lambda spec, r: store.save(r))
+    return result, store
+
+
+@pytest.fixture(scope="module")
+def pool_results(inline_result):
+    """The two real trials on the process pool (two workers). After the in-process run on purpose: that run
+    solves the finger-model profiles once into the session's disk cache, which the pool's workers then load
+    (else both workers solve the same profiles at once: ~10 s more CPU for this file, measured)."""
     return run_trials(SPECS, backend="process", workers=2, desc="pool")
 
 
@@ -72,9 +82,8 @@ def test_a_ray_batch_gives_the_process_pools_results_bit_for_bit(pool_results):
         assert ray_result.arrays["tension_N"].flags.writeable  # a plain array, not a view of the object store
 
 
-def test_one_worker_runs_in_process_and_gives_the_pools_result(pool_results, tmp_path):
-    store = TrialStore(tmp_path)
-    (result,) = run_trials(SPECS[:1], workers=1, on_result=lambda spec, r: store.save(r))
+def test_one_worker_runs_in_process_and_gives_the_pools_result(inline_result, pool_results):
+    result, store = inline_result
     _same(result, pool_results[0])
     # the store keeps the real trial: its arrays bit-identical, its summary as JSON holds it
     stored = store.load(SPECS[0])
