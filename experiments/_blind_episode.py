@@ -22,14 +22,16 @@ def make_policy(firmware: bool = False, **kwargs):
     return SweepAndGrasp(thresholds=HAND_THRESHOLDS, coordinator_factory=factory, **kwargs)
 
 
-def blind_trial(spec: TrialSpec, max_seconds: Optional[float] = None, env_kwargs: Optional[Dict[str, Any]] = None
-                ) -> TrialResult:
+def blind_trial(spec: TrialSpec, max_seconds: Optional[float] = None, env_kwargs: Optional[Dict[str, Any]] = None,
+                policy_kwargs: Optional[Dict[str, Any]] = None) -> TrialResult:
     """Run one blind-grasp trial (see :mod:`experiments._blind_trial` for what comes back). The episode ends
-    when the env terminates or truncates, or when the host has stopped (nothing found, or the grasp gave up)."""
+    when the env terminates or truncates, when the host has stopped (nothing found, or the grasp gave up), or
+    after ``max_seconds``. ``env_kwargs`` / ``policy_kwargs`` go to the env and to :class:`SweepAndGrasp`
+    (a non-default search area must go to both: ``area=`` and ``config=SweepConfig(area=...)``)."""
     import gymnasium as gym
 
     import envs  # noqa: F401  (registers the ids in a worker)
-    policy = make_policy(spec.firmware)
+    policy = make_policy(spec.firmware, **(policy_kwargs or {}))
     env = gym.make("TendonHand/BlindGrasp-v0", objects=spec.object, randomise=True, device_controller=policy,
                    render_mode="rgb_array" if spec.record_video else None, **(env_kwargs or {})).unwrapped
     try:

@@ -108,6 +108,7 @@ class SweepConfig:
     grasp_timeout: float = 6.0  # s from the grasp command to the lift flag
     lift_height: float = 0.05
     lift_speed: float = 0.05
+    hold_time: float = 2.5  # s held after the lift before the host stops (the task's success takes 2 s)
     resweep_length: float = 0.08  # m of palmar re-sweep beyond the object's expected surface
     probe_back: float = 0.02  # m backed off before the probing touch
     probe_length: float = 0.04  # m of probing travel (from backed off to beyond the surface)
@@ -460,6 +461,8 @@ class SweepAndGrasp:
                 self._confirmed = True
                 self._enter(Stage.HOLD)
             return a
+        if s == Stage.HOLD and (self.step_count - self._stage_entered) * control_dt > cfg.hold_time:
+            self._enter(Stage.DONE)
         return zero
 
     def _rearm(self, control_dt: float) -> bool:

@@ -54,11 +54,11 @@ class BlindGraspTask(HandGraspTask):
 
     def __init__(self, objects: str | Sequence[str] = "blind_grasp", area: SearchArea = SearchArea(),
                  random_yaw: bool = True) -> None:
-        super().__init__(objects, jitter=0.0, approach_gap=0.008, object_xy=area.centre)
         if not isinstance(area, SearchArea):
             raise TypeError(f"area must be a hand_urdf.grasp_geometry.SearchArea, got {type(area).__name__}")
         if not isinstance(random_yaw, bool):
             raise TypeError(f"random_yaw must be a bool, got {random_yaw!r}")
+        super().__init__(objects, jitter=0.0, approach_gap=0.008, object_xy=area.centre)
         self.area = area
         self.random_yaw = random_yaw
 
