@@ -7,6 +7,7 @@ contract tests use small module-level trial functions (they must pickle by refer
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 import time
@@ -46,7 +47,9 @@ def _fail_on_seed_1(spec: TrialSpec) -> TrialResult:
 
 
 def _same(a: TrialResult, b: TrialResult) -> None:
-    assert a.summary == b.summary
+    """Identical results: summaries equal to the last bit (compared as JSON text: float repr round-trips
+    exactly, and NaN, e.g. an angle never estimated, equals NaN there), arrays byte for byte."""
+    assert json.dumps(a.summary, sort_keys=True) == json.dumps(b.summary, sort_keys=True)
     assert set(a.arrays) == set(b.arrays)
     for name in a.arrays:
         assert a.arrays[name].dtype == b.arrays[name].dtype and a.arrays[name].shape == b.arrays[name].shape
