@@ -211,7 +211,8 @@ def write_report(d: Path, s: Dict[str, Any]) -> Path:
          "## Grasping (training trials)", "", "| quantity | measured | target | paper |", "|---|---|---|---|",
          f"| success (found, lifted 5 cm, held 2 s, intact) | {_f(bg['success_rate']['measured'])} "
          f"({bg['success_rate']['count']}/{bg['success_rate']['of']}) | >= 95% | - |",
-         f"| found | {_f(bg['found_rate']['measured'])} ({bg['found_rate']['count']}/{bg['found_rate']['of']}) | - | - |",
+         f"| found | {_f(bg['found_rate']['measured'])} ({bg['found_rate']['count']}/{bg['found_rate']['of']}) "
+         "| - | - |",
          f"| grasped (READY) | {_f(bg['grasped_rate']['measured'])} | - | - |",
          f"| fractures / drops | {bg['fractures']} / {bg['drops']} | 0 | - |",
          f"| held-out success | {_f(bg['held_out_success_rate']['measured'])} "
@@ -222,7 +223,8 @@ def write_report(d: Path, s: Dict[str, Any]) -> Path:
                  f"({_f(t[k]['min'], False)}-{_f(t[k]['max'], False)}) | - | - |")
     L += ["", "## Recognition", "", f"{cv['folds']}-fold cross-validation on {cv['n']} training grasps "
           f"({cv['left_out']} without a feature left out); recognition failures (no feature): "
-          f"{rc['recognition_failures']['count']}.", "", "| quantity | measured | target | paper |", "|---|---|---|---|"]
+          f"{rc['recognition_failures']['count']}.", "", "| quantity | measured | target | paper |",
+          "|---|---|---|---|"]
     if "geometry_accuracy" in cv:
         ga = cv["geometry_accuracy"]
         L.append(f"| geometry accuracy (CV) | {_f(ga['measured'])} | >= {ga['target']:.1%} (goal {ga['goal']:.0%}) "
