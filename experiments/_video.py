@@ -55,7 +55,10 @@ class _TopView:
 
 
 def _text(img: np.ndarray, s: str, org: Tuple[int, int], colour=_WHITE, scale: float = 0.5) -> None:
-    cv2.putText(img, s, org, _FONT, scale, (0, 0, 0), 2, cv2.LINE_AA)  # dark outline: readable on any scene
+    (tw, th), base = cv2.getTextSize(s, _FONT, scale, 1)
+    x, y = org
+    y0, y1, x1 = max(0, y - th - 3), min(img.shape[0], y + base + 1), min(img.shape[1], x + tw + 3)
+    img[y0:y1, max(0, x - 3):x1] //= 3  # a darkened box behind the text: readable on any part of the scene
     cv2.putText(img, s, org, _FONT, scale, colour, 1, cv2.LINE_AA)
 
 
@@ -93,7 +96,8 @@ def write_episode_video(path: Path | str, summary: Dict[str, Any], arrays: Dict[
     obj_xy = summary["object_xy_m"]
     located = summary.get("located_xy_m")
     found_s, grasp_s = summary.get("found_s"), summary.get("grasp_s")
-    view = _TopView(np.vstack([tcp[:, :2], np.atleast_2d(obj_xy)]), (w - INSET_PX - 6, 6))
+    marks = [obj_xy] + ([located] if located is not None else [])
+    view = _TopView(np.vstack([tcp[:, :2], np.asarray(marks, dtype=float)]), (w - INSET_PX - 6, 6))
     path = Path(path)
     tmp = path.with_name(path.stem + ".tmp" + path.suffix)  # cv2 picks the container from the suffix
     writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), (w, h))

@@ -100,6 +100,15 @@ def make_specs(objects: Sequence[str], trials: int, held_out: int, scene: str, f
     return specs
 
 
+def video_spec(specs: Sequence[TrialSpec], summaries: Sequence[Dict[str, Any]]) -> TrialSpec:
+    """The episode to film: the first held-out trial that succeeded with a feature (the whole demonstration:
+    found, grasped, lifted, recognised; its stored result says which, a trial being a pure function of its
+    spec), else the first held-out spec, else the first training spec."""
+    held = [(s, r) for s, r in zip(specs, summaries) if s.split == "held_out"]
+    good = [s for s, r in held if r["success"] and r.get("features") is not None]
+    return good[0] if good else held[0][0] if held else specs[0]
+
+
 def _video(d: Path, spec: TrialSpec, fps: int, fn: Callable[[TrialSpec], TrialResult], rec) -> Dict[str, Any]:
     """Re-run ``spec`` with the camera on (in this process: the frames never cross a pipe or the store),
     recognise it and write the annotated MP4; returns the summary's ``video`` block."""
@@ -161,8 +170,7 @@ def main(argv: Optional[Sequence[str]] = None, *, fn: Callable[[TrialSpec], Tria
               "video": not a.no_video, "video_fps": fps}
     video = None
     if not a.no_video:
-        vspec = next((s for s in specs if s.split == "held_out"), specs[0])
-        video = _video(d, vspec, fps, fn, rec)
+        video = _video(d, video_spec(specs, [r.summary for r in results]), fps, fn, rec)
     report.write_figures(d, {"recognition": recog}, [(r.summary, r.arrays) for r in results])
     summary = report.summarize(train, held_rows, recog, config, time.perf_counter() - t0, len(todo))
     summary["video"] = video

@@ -144,8 +144,13 @@ def test_video_opens_with_frames_of_the_camera_size(quick):
     cap.release()
     assert len(frames) > 10 and len(frames) == v["frames"]
     assert set(frames) == {(v["height"], v["width"], 3)}
-    assert v["trial"].startswith(f"{SCENE}_held_out_")  # the first held-out spec
-    assert v["truth"]["geometry"] == "cylinder_d50" and v["truth"]["stiffness"] == "rigid"
+    # the first held-out trial that succeeded with a feature (else the first held-out one) is filmed
+    held = [json.loads((d / "trials" / f"{k}.json").read_text())["summary"] for k in
+            (f"{SCENE}_held_out_{o}_s{blind_grasp.HELD_OUT_SEED}" for o in blind_grasp.QUICK_OBJECTS)]
+    good = [r for r in held if r["success"] and r["features"] is not None] or held
+    assert v["trial"] == f"{SCENE}_held_out_{good[0]['object']}_s{good[0]['seed']}"
+    assert v["truth"] == {"geometry": good[0]["category"], "stiffness": good[0]["material"]}
+    assert v["success"] == good[0]["success"]  # the re-run episode is the stored one (same spec, same result)
 
 
 def test_resume_runs_only_the_deleted_trial(quick, tmp_path):
