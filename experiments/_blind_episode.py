@@ -68,6 +68,7 @@ def blind_trial(spec: TrialSpec, max_seconds: Optional[float] = None, env_kwargs
                "fracture": bool(info["fracture"]), "dropped": bool(info["dropped"]),
                "knocked_over": bool(info["knocked_over"]),
                "found_s": None if first is None else first.tick / 1000.0,
+               "first_touch_s": info["first_touch_time"],
                "grasp_s": None if ready_tick is None else ready_tick / 1000.0, "episode_s": float(info["time"]),
                "contact_side": None if first is None else first.side, "object_xy_m": start_xy.tolist(),
                "located_xy_m": None if found is None else [found.x, found.surface_y + policy.config.width_guess / 2.0],

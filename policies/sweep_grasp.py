@@ -74,7 +74,7 @@ class Stage(enum.IntEnum):
     STOPPING = 2  # a disturbance: the arm stops, the object comes to rest
     AROUND = 3  # after a dorsal contact: to the object's other side, re-preload
     RESWEEP = 4  # the short palmar sweep onto it
-    PROBE = 11  # back off, shift half a finger pitch across, touch again: halves the across-sweep error
+    PROBE = 11  # back off, centre on the first touch, touch again slowly: where the object is
     APPROACH = 5  # back off, rise, turn, over the object
     DESCEND = 6  # down onto the grasp pose (the thumb opposed)
     GRASP = 7  # the grasp layer runs; waiting for the lift flag
@@ -93,9 +93,11 @@ class SweepConfig:
     travel_speed: float = 0.25  # m/s between poses (the arm's collaborative limit, BlindGrasp's ee_speed)
     turn_speed: float = 1.0  # rad/s (the arm's limit)
     dorsal_tilt: float = DORSAL_TILT  # rad: fingers tilted toward a dorsal sweep (grasp_geometry.sweep_rotation)
-    # m: where the located surface is, from the palm origin along the sweep once the hand has stopped on it: the
-    # preloaded fingers' palmar side (their curl and pad, a few degrees more flexed than at rest)
-    palmar_reach: float = 0.046
+    # m: where the located surface is, from the palm origin along the sweep where the slow second touch began:
+    # the preloaded fingers' palmar side (their curl and pad, a few degrees more flexed than at rest) plus the
+    # deflection the 0.6 N threshold takes; measured on the sweep (16 touches of 50-90 mm cylinders, cones and
+    # spheres: the true surface 9.5 mm beyond the 46 mm the rest geometry gives, spread +-4 mm)
+    palmar_reach: float = 0.055
     settle_steps: int = 5  # control steps the arm gets to stop after a disturbance
     back_off: float = 0.03  # m backed off the surface before rising
     clear_height: float = 0.14  # m: fingertips this high clear every object of the library
@@ -111,6 +113,7 @@ class SweepConfig:
     hold_time: float = 2.5  # s held after the lift before the host stops (the task's success takes 2 s)
     resweep_length: float = 0.08  # m of palmar re-sweep beyond the object's expected surface
     probe_back: float = 0.02  # m backed off before the probing touch
+    probe_speed: float = 0.03  # m/s: slow, so the touch barely pushes the object (its surface is read there)
     probe_length: float = 0.04  # m of probing travel (from backed off to beyond the surface)
     tolerance: float = 1.0e-3  # m: the last pose of a move is reached
     angle_tolerance: float = math.radians(1.0)
@@ -127,7 +130,8 @@ class Located:
     tick: int  # the first disturbance
     x: float = math.nan  # m: the object's axis across the sweep (mean of the fingers' x)
     surface_y: float = math.nan  # m: the surface the hand stopped on
-    probed: bool = False  # the half-pitch probe refined x
+    probed: bool = False  # the slow second touch has located the surface
+    touch_y: float = math.nan  # m: palm-origin y where the probe's touch began
 
 
 @dataclass
@@ -355,17 +359,19 @@ class SweepAndGrasp:
             f = self.found
             if f.side == "palmar" and not f.probed:
                 f.surface_y = float(p[1] + cfg.palmar_reach)
-                # the probe: the first finger's neighbour on the other side of it comes where it was, shifted
-                # half a pitch; whichever of the two touches first is nearer the object's axis
-                j = f.fingers[0]
-                shift = 0.5 * self.hand.palm.finger_pitch * (1.0 if j != 0 else -1.0)
+                # the probe: back off, centre the finger row (between middle and ring) on where the first touch
+                # was, and touch again slowly. The first touch is often an edge finger grazing an object centred
+                # beyond it (lanes overlap by 7 mm, objects are 50-90 mm wide); centred, the touching fingers
+                # flank the axis. And the object is at rest now: a slow touch barely moves it, so the hand's
+                # position where the touch begins says where its surface is.
                 back = np.array([p[0], p[1] - cfg.probe_back, p[2]])
-                self._goals = [(back, r, cfg.travel_speed), (back + np.array([shift, 0.0, 0.0]), r, cfg.travel_speed)]
-                self._probe = (f, shift, p[1] + cfg.probe_length - cfg.probe_back)
+                centred = np.array([f.x, p[1] - cfg.probe_back, p[2]])
+                self._goals = [(back, r, cfg.travel_speed), (centred, r, cfg.travel_speed)]
+                self._probe = (f, p[1] + cfg.probe_length - cfg.probe_back)
                 self._armed = False
                 self._enter(Stage.PROBE)
             elif f.side == "palmar":
-                f.surface_y = float(p[1] + cfg.palmar_reach)
+                f.surface_y = float((p[1] if math.isnan(f.touch_y) else f.touch_y) + cfg.palmar_reach)
                 self._plan_approach(p)
                 self._finger_cmds = [Command.OPEN]
                 self._enter(Stage.APPROACH)
@@ -375,7 +381,7 @@ class SweepAndGrasp:
                 self._enter(Stage.AROUND)
             return zero
         if s == Stage.PROBE:
-            f, shift, end = self._probe
+            f, end = self._probe
             if not self._armed:
                 a, done = self._follow(obs, control_dt)
                 if not done:
@@ -383,18 +389,20 @@ class SweepAndGrasp:
                 if not self._rearm(control_dt):
                     return zero
                 p, r = self._pose(obs)
-                self._goals = [(np.array([p[0], end, p[2]]), r, cfg.sweep_speed)]
+                self._goals = [(np.array([p[0], end, p[2]]), r, cfg.probe_speed)]
                 self._armed = True
                 self._watch_from = self.tick
                 return zero
             hits = self._new_disturbance(self._watch_from)
             if hits:
                 first = min(t for _, t, _ in hits)
-                k = min((i for i, t, _ in hits if t == first and i < 4), default=None)
-                if k is not None:
-                    p, r = self._pose(obs)
-                    x_k = float(p[0] + r[0, 1] * self._finger_yp[k])
-                    f.x = 0.5 * (f.x + x_k)
+                p, r = self._pose(obs)
+                fingers = sorted({i for i, t, _ in hits if t <= first + 30 and i < 4})
+                if fingers:
+                    f.x = float(np.mean([p[0] + r[0, 1] * self._finger_yp[i] for i in fingers]))
+                    f.fingers = tuple(fingers)
+                # where the hand was when the touch began (the event carries the tick its persistence began)
+                f.touch_y = float(p[1] - cfg.probe_speed * (self.tick - first) / 1000.0)
                 f.probed = True
                 self._armed = False
                 self._enter(Stage.STOPPING)
