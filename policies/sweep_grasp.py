@@ -95,9 +95,9 @@ class SweepConfig:
     dorsal_tilt: float = DORSAL_TILT  # rad: fingers tilted toward a dorsal sweep (grasp_geometry.sweep_rotation)
     # m: where the located surface is, from the palm origin along the sweep where the slow second touch began:
     # the preloaded fingers' palmar side (their curl and pad, a few degrees more flexed than at rest) plus the
-    # deflection the 0.6 N threshold takes; measured on the sweep (16 touches of 50-90 mm cylinders, cones and
-    # spheres: the true surface 9.5 mm beyond the 46 mm the rest geometry gives, spread +-4 mm)
-    palmar_reach: float = 0.055
+    # deflection the 0.6 N threshold takes; measured on the centred second touch (20 touches of the 50-90 mm
+    # cylinders, cones and spheres: the true surface 3 mm beyond the 46 mm the rest geometry gives, sd 4.8 mm)
+    palmar_reach: float = 0.049
     settle_steps: int = 5  # control steps the arm gets to stop after a disturbance
     back_off: float = 0.03  # m backed off the surface before rising
     clear_height: float = 0.14  # m: fingertips this high clear every object of the library
