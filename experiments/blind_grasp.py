@@ -173,6 +173,7 @@ def main(argv: Optional[Sequence[str]] = None, *, fn: Callable[[TrialSpec], Tria
         video = _video(d, video_spec(specs, [r.summary for r in results]), fps, fn, rec)
     report.write_figures(d, {"recognition": recog}, [(r.summary, r.arrays) for r in results])
     summary = report.summarize(train, held_rows, recog, config, time.perf_counter() - t0, len(todo))
+    summary["quick"] = a.quick
     summary["video"] = video
     summary["recognizer_file"] = RECOGNIZER_FILE if rec is not None else None
     report.write_report(d, summary)
