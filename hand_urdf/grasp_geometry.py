@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import List, Sequence, Tuple
+from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -38,27 +38,67 @@ def _quat(r: np.ndarray) -> Tuple[float, float, float, float]:
     return tuple(q)  # type: ignore[return-value]
 
 
-# Where the object's axis sits along the palm for a power grasp, from the opposed thumb's joint-space search
-# (tests/test_thumb_opposition.py, search_power_grasp): the best-margin grasps put a 50 mm cylinder at palm
-# x = 140 mm, a 70 mm one at 145 mm, spheres of 50 / 80 mm at 135 / 150 mm, all 8 mm off the palmar face,
-# with the fingers touching near MCP 16-35 deg and the thumb opposing at CMC 65-95 deg.
+# Where the object's axis sits along the palm for a power grasp, and how far off the palmar face. Issue 9 took
+# both from the opposed thumb's joint-space search (tests/test_thumb_opposition.py, search_power_grasp: 50 mm at
+# palm x 140 mm, 70 mm at 145, spheres 50 / 80 mm at 135 / 150, 8 mm off the palmar face): x = 140 mm + 0.25 x
+# (width - 50 mm) at an 8 mm gap, 40/51 of the rule-based grasps over the blind-grasp set (experiments.hand_grasp,
+# 3 randomised units per object). Two failures came from the placement:
+#
+# * the descending ring of palm, rest fingers (MCP = PIP = 15 deg) and opposed thumb (CMC 95 deg) lands on
+#   objects wider than 50 mm: its links projected along the descent overlap a 70 mm cylinder by 3.4 mm (the
+#   little finger's pad on the top edge: 162 N, the rigid one knocked over, 2/3 trials); the overlap grows
+#   with the width, so wider objects sit farther off the palm (POWER_GAP_PER_DIAMETER);
+# * the 80 mm spheres at 147.5 mm were squeezed out of the ring: the finger pads and the thumb touch them on
+#   the palm's side of their equator and push them 22 mm palmar-ward, they slip out in the hold (0/6); at
+#   137.5 mm 11/12 (gap 2-8 mm), 0/12 at 157.5. So the axis stays near 140 mm for every width
+#   (POWER_X_PER_DIAMETER).
+#
+# Chosen from paired runs of the same 3 units (sideways objects, 45 trials): x slope 0.25 / gap 0 (issue 9)
+# 36/45; 0.10 / 0.10 40/45; 0 / 0.075 40/45; 0.05 / 0.075 42/45 (the rigid 65 mm sphere slips 5-7 mm in the
+# lift, 0/3, against 3/3 at issue 9's 143.75 mm). The windows are narrow: see experiments.hand_grasp
+# --placement-error for what a misplaced pose does.
 POWER_X = 0.140  # m, palm-frame x of a 50 mm object's axis
-POWER_X_PER_DIAMETER = 0.25  # m/m: farther out for larger objects (145 mm at 70 mm diameter)
+POWER_X_PER_DIAMETER = 0.05  # m/m: slightly farther out for larger objects (141 mm at 70 mm, 142 at 90)
+# short objects (< 70 mm tall) grasped from the top keep issue 9's slope on their height (the 50 mm spheres,
+# 59 mm tall: 142 mm); 10 mm farther out the soft one slips 5.5 mm in the lift (0/3, rigid 2/3)
+TOP_X_PER_HEIGHT = 0.25  # m/m
+# m/m: extra gap per width beyond POWER_CLEARANCE_FROM (1.5 mm at 70 mm, 3 mm at 90). The rigid 70 mm
+# cylinder: 1/3 at x 145 mm, gap 8 mm, 9/9 at 14-22 mm; 3/3 at x 140 mm, gap 8 and 9.5 mm. More is not free:
+# the 80 mm soft3 sphere 3/3 at x 140 mm, gap 9.5 mm, 1/3 at 8 mm and 0/3 at x 143 mm, gap 11 mm (the opposed
+# thumb's pad lands on it in the descent)
+POWER_GAP_PER_DIAMETER = 0.075
+POWER_CLEARANCE_FROM = 0.05  # m: objects up to this wide keep the plain approach gap
+
+
+def power_grasp_width(size: Sequence[float]) -> float:
+    """The width [m] the power placement is computed from: the object's extent across the approach for a
+    sideways grasp (objects at least 70 mm tall), its height for a top grasp (``size`` (3,) [m], AABB)."""
+    return float(min(size[0], size[1])) if size[2] >= 0.07 else float(size[2])
 
 
 def power_grasp_x(size: Sequence[float]) -> float:
-    """Palm-frame x [m] of the object's centre in the grasp pose, from its extent across the approach."""
-    width = float(min(size[0], size[1])) if size[2] >= 0.07 else float(size[2])
-    return POWER_X + POWER_X_PER_DIAMETER * (width - 0.05)
+    """Palm-frame x [m] of the object's centre in the grasp pose, from its extent ``size`` (3,) [m]: from
+    its width in a sideways pose, from its height in a top pose."""
+    slope = POWER_X_PER_DIAMETER if size[2] >= 0.07 else TOP_X_PER_HEIGHT
+    return POWER_X + slope * (power_grasp_width(size) - 0.05)
+
+
+def power_grasp_clearance(width: float) -> float:
+    """Extra gap [m] between the palmar face and an object of ``width`` [m] in the sideways grasp pose, on top
+    of the approach gap, so that the descending ring clears it (see POWER_GAP_PER_DIAMETER)."""
+    return POWER_GAP_PER_DIAMETER * max(float(width) - POWER_CLEARANCE_FROM, 0.0)
 
 
 def grasp_pose(centre: Sequence[float], size: Sequence[float], palm_x: float, palm_half_thickness: float,
-               approach_gap: float) -> Tuple[np.ndarray, Tuple[float, float, float, float], str]:
+               approach_gap: float, clearance: Optional[float] = None
+               ) -> Tuple[np.ndarray, Tuple[float, float, float, float], str]:
     """World palm-frame pose (origin at the wrist, x toward the fingers, z dorsal) from which the hand
     grasps an object whose AABB centre is ``centre`` and extent ``size`` (3,) [m].
 
-    The object sits at palm-frame ``(palm_x, 0, -(palm_half_thickness + r + approach_gap))`` where r is
-    the object's half extent along the approach. Returns (position (3,), quaternion xyzw, kind).
+    The object sits at palm-frame ``(palm_x, 0, -(palm_half_thickness + r + approach_gap + clearance))``
+    where r is the object's half extent along the approach and ``clearance`` [m] defaults to
+    :func:`power_grasp_clearance` of its width for a sideways pose (0 for a top pose). Returns (position
+    (3,), quaternion xyzw, kind).
     """
     cx, cy, cz = (float(v) for v in centre)
     sx, sy, sz = (float(v) for v in size)
@@ -70,6 +110,7 @@ def grasp_pose(centre: Sequence[float], size: Sequence[float], palm_x: float, pa
         r = sx / 2.0
         height = max(cz, 0.045)
         target = np.array([cx, cy, height])
+        extra = power_grasp_clearance(power_grasp_width(size)) if clearance is None else float(clearance)
     else:
         kind = "top"
         # from above: palmar side down, fingers along -y, thumb side away from the arm (+x); the mirror
@@ -78,9 +119,10 @@ def grasp_pose(centre: Sequence[float], size: Sequence[float], palm_x: float, pa
         y_p = np.array([1.0, 0.0, 0.0])
         r = sz / 2.0
         target = np.array([cx, cy, cz])
+        extra = 0.0 if clearance is None else float(clearance)
     x_p = np.cross(y_p, z_p)
     rot = _rot_columns(x_p, y_p, z_p)
-    offset = np.array([palm_x, 0.0, -(palm_half_thickness + r + approach_gap)])
+    offset = np.array([palm_x, 0.0, -(palm_half_thickness + r + approach_gap + extra)])
     position = target - rot @ offset
     return position, _quat(rot), kind
 
@@ -195,9 +237,10 @@ def side_grasp_pose(axis_xy: Sequence[float], front_y: float, width: float, heig
                     palm_half_thickness: float, approach_gap: float) -> np.ndarray:
     """Palm-origin position (3,) [m] of the blind grasp (orientation :data:`SIDE_GRASP_ROTATION`) for an
     upright object whose axis is at ``axis_xy`` [m] and whose surface facing the hand (-y) is at ``front_y``:
-    HandGrasp's placement (the object at palm x :func:`power_grasp_x`, ``approach_gap`` off the palmar face,
-    the hand's mid-plane at ``height``) turned to the +y approach."""
+    HandGrasp's placement (the object at palm x :func:`power_grasp_x`, ``approach_gap`` plus
+    :func:`power_grasp_clearance` off the palmar face, the hand's mid-plane at ``height``) turned to the +y
+    approach."""
     palm_x = power_grasp_x((width, width, 0.1))
     x = float(axis_xy[0]) - palm_x
-    y = float(front_y) - approach_gap - palm_half_thickness
+    y = float(front_y) - approach_gap - power_grasp_clearance(width) - palm_half_thickness
     return np.array([x, y, float(height)])
