@@ -21,7 +21,7 @@ from experiments._blind_trial import TrialResult, TrialSpec
 from experiments._common import _plain
 from experiments._trial_store import TrialStore
 
-SCENE = "placed"  # the lead flips this to "blind" once experiments._blind_episode lands
+SCENE = "blind"  # the main job's scene (the backends do not depend on it)
 SPECS = (TrialSpec("cylinder_d50_rigid", 0, scene=SCENE), TrialSpec("sphere_d65_soft6", 1, scene=SCENE))
 FLAG_ENV = "TENDONHAND_TEST_BACKEND_FLAG"
 

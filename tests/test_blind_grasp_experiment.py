@@ -19,7 +19,7 @@ from experiments import blind_grasp
 from experiments._blind_trial import TrialSpec
 from policies.recognition import FEATURES, load
 
-SCENE = "placed"  # the lead flips this to "blind" once experiments._blind_episode lands
+SCENE = "blind"  # the main job's scene
 QUICK_SPECS = len(blind_grasp.QUICK_OBJECTS) * (blind_grasp.QUICK_TRIALS + blind_grasp.QUICK_HELD_OUT)
 FIGURES = ("confusion_geometry.png", "confusion_stiffness.png", "posture.png", "tension_traces.png",
            "sweep_paths.png")
