@@ -165,4 +165,6 @@ def test_rule_based_grasp_lifts_and_holds_the_objects_the_old_placement_lost(obj
     events = [e for _, e, _ in out["record"].hand_events]
     assert info["is_success"] and not info["fracture"] and not info["dropped"], (events, info["lift"])
     assert info["lift"] >= 0.045  # the task's LIFT_OK, held 2 s
-    assert events[:4] == ["GRASP_STARTED", "OPPOSED", "ALL_CONTACT", "READY"], events
+    # the grasp layer's sequence in order (a finger may be lost on the way: the soft3 sphere loses two)
+    main = ("GRASP_STARTED", "OPPOSED", "ALL_CONTACT", "READY", "LIFT_CONFIRMED")
+    assert [e for e in events if e in main] == list(main), events
