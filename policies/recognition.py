@@ -156,12 +156,24 @@ def cross_validate(x: np.ndarray, geometry: Sequence[str], stiffness: Sequence[s
                    seed: int = 0) -> Dict[str, object]:
     """Stratified ``folds``-fold cross-validation (paper: 5-fold, Fig. 15): geometry accuracy and confusion
     matrix, and per geometry the stiffness accuracy and confusion matrix of the grasps whose geometry was
-    recognised right (the second stage runs on the predicted geometry)."""
+    recognised right (the second stage runs on the predicted geometry).
+
+    The folds are stratified by object (geometry and stiffness together), so that every training fold holds
+    each object's grasps in proportion: stratified by geometry alone, a fold can hold a single grasp of one
+    stiffness, which the k = 3 vote of the second stage always outvotes (measured with 3 grasps per object:
+    the 50 mm spheres' stiffness 0.33 by geometry folds, 1.0 by object folds, their k_rel 4.17-4.32 against
+    3.57-3.72 N/mm). An object with fewer grasps than folds is spread as far as it goes (scikit-learn's
+    warning about it is silenced: the caller chooses the folds)."""
+    import warnings
     x = _check_xy(x, geometry, stiffness)
     g, s = np.asarray(geometry, dtype=str), np.asarray(stiffness, dtype=str)
     pred_g = np.empty(len(x), dtype=object)
     pred_s = np.empty(len(x), dtype=object)
-    for train, test in StratifiedKFold(folds, shuffle=True, random_state=seed).split(x, g):
+    strata = np.char.add(np.char.add(g, "|"), s)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="The least populated class", category=UserWarning)
+        splits = list(StratifiedKFold(folds, shuffle=True, random_state=seed).split(x, strata))
+    for train, test in splits:
         r = ObjectRecognizer().fit(x[train], g[train], s[train])
         pg, ps = r.predict(x[test])
         pred_g[test], pred_s[test] = pg, ps

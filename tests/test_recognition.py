@@ -44,6 +44,17 @@ def test_separable_geometries_and_stiffnesses_are_recognised_exactly_in_5_fold_c
         assert np.trace(np.array(st["confusion"])) == 20
 
 
+@pytest.mark.parametrize("seed", range(5))
+def test_folds_keep_every_object_in_training_so_few_grasps_per_object_still_separate(seed):
+    # 3 grasps per object, 3 folds: each training fold must hold 2 grasps of every object, or the k = 3 vote
+    # of the stiffness stage is outvoted by the other stiffness (folds stratified by geometry alone can leave
+    # one grasp of an object in training)
+    x, g, s = _data(np.random.default_rng(seed), n_per=3)
+    cv = R.cross_validate(x, g, s, folds=3, seed=seed)
+    assert cv["geometry_accuracy"] == 1.0
+    assert all(st["accuracy"] == 1.0 for st in cv["stiffness"].values())
+
+
 def test_geometry_uses_the_posture_only_and_stiffness_the_k_rel_only():
     x, g, s = _data(np.random.default_rng(1), spread=0.2)
     r = R.ObjectRecognizer().fit(x, g, s)
