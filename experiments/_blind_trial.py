@@ -33,11 +33,14 @@ located_xy_m           where the policy located it (blind), ``None`` (placed)
 features               the recognition feature (policies.recognition.FEATURES, 10 floats) or ``None``
 q_est_deg, q_true_deg  the nine estimated joint angles and the true ones 0.2 s after READY [deg]
 hand_events            the device's hand events as ``[tick, name]``
+knocked_over,          (blind only) the task's flag, the ground-truth first contact [s], the
+first_touch_s,         host's stages ``[step, name]`` and the device's disturbance reports
+stages, disturbances   ``[channel, tick, event]`` (policies.sweep_grasp.SweepRecord)
 =====================  ==========================================================================
 
 ``arrays``: ``tension_N`` (T, 5) and ``excursion_m`` (T, 5) float32, the calibrated 1 kHz readings of the
-whole episode; ``tcp_m`` (S, 3) float32, the TCP (palm face centre) at every control step (from the arm's
-encoders); ``frames`` (F, H, W, 3) uint8 from the task's fixed camera at ``spec.video_fps``, only with
+whole episode; ``tcp_m`` (S, 3) float32, the TCP (palm face centre) at every control step (the env's
+``info["ee_pose"]``, for the figures); ``frames`` (F, H, W, 3) uint8 from the task's fixed camera at ``spec.video_fps``, only with
 ``spec.record_video``.
 """
 
@@ -105,54 +108,88 @@ def features_of(estimates) -> Optional[List[float]]:
     return feature_vector(angles, k).tolist()
 
 
+@dataclass
+class Episode:
+    """What :func:`run_episode` collected: the last info, the 1 kHz readings, the TCP path, the frames, the
+    READY tick (``None`` if never) and the true angles ``POSTURE_DELAY_S`` after it."""
+
+    info: Dict[str, Any]
+    start_xy: np.ndarray
+    tension: List[np.ndarray]
+    excursion: List[np.ndarray]
+    tcp: List[np.ndarray]
+    frames: List[np.ndarray]
+    ready_tick: Optional[int]
+    q_true: Optional[np.ndarray]
+
+    def arrays(self) -> Dict[str, np.ndarray]:
+        out = {"tension_N": np.concatenate(self.tension).astype(np.float32),
+               "excursion_m": np.concatenate(self.excursion).astype(np.float32),
+               "tcp_m": np.asarray(self.tcp, dtype=np.float32)}
+        if self.frames:
+            out["frames"] = np.asarray(self.frames, dtype=np.uint8)
+        return out
+
+
+def run_episode(env, controller, spec: TrialSpec, stop=lambda: False, limit: Optional[int] = None) -> Episode:
+    """One episode of a core env driven by ``controller`` (its device half is the env's device controller; its
+    host half ``act(obs, dt)``; its ``record.hand_events`` (tick, name, arg)): until the env terminates or
+    truncates, ``stop()`` is true, or ``limit`` steps; frames at ``spec.video_fps`` with ``spec.record_video``."""
+    obs, info = env.reset(seed=spec.seed)
+    ep = Episode(info, np.asarray(info["object_position"], dtype=float)[:2], [], [], [], [], None, None)
+    dt = 1.0 / env.control_hz
+    every = max(1, int(round(env.control_hz / spec.video_fps)))
+    if spec.record_video:
+        ep.frames.append(env.render())
+    steps = 0
+    while True:
+        obs, _, term, trunc, info = env.step(controller.act(obs, dt))
+        steps += 1
+        ep.tension.append(obs["tension"])
+        ep.excursion.append(obs["excursion"])
+        ep.tcp.append(np.asarray(info["ee_pose"][0], dtype=float))
+        if spec.record_video and steps % every == 0:
+            ep.frames.append(env.render())
+        if ep.ready_tick is None:
+            ep.ready_tick = next((t for t, e, _ in controller.record.hand_events if e == "READY"), None)
+        if ep.ready_tick is not None and ep.q_true is None and info["tick"] >= ep.ready_tick + POSTURE_DELAY_S * 1000:
+            ep.q_true = _true_deg(info["q"])
+        if term or trunc or stop() or (limit is not None and steps >= limit):
+            break
+    ep.info = info
+    return ep
+
+
+def common_summary(spec: TrialSpec, ep: Episode, estimates, hand_events) -> Dict[str, Any]:
+    """The summary keys both scenes fill the same way (module docstring)."""
+    info = ep.info
+    return {**spec.to_dict(), "category": info["category"], "material": info["material"],
+            "success": bool(info["is_success"]), "grasped": ep.ready_tick is not None,
+            "fracture": bool(info["fracture"]), "dropped": bool(info["dropped"]),
+            "grasp_s": None if ep.ready_tick is None else ep.ready_tick / 1000.0, "episode_s": float(info["time"]),
+            "object_xy_m": ep.start_xy.tolist(),
+            "features": features_of(estimates) if ep.ready_tick is not None else None,
+            "q_est_deg": _angles_deg(estimates).tolist(),
+            "q_true_deg": None if ep.q_true is None else ep.q_true.tolist(),
+            "hand_events": [[int(t), e] for t, e, _ in hand_events]}
+
+
 def _placed(spec: TrialSpec) -> TrialResult:
     import gymnasium as gym
 
     import envs  # noqa: F401  (registers the ids in a worker)
     from experiments._controllers import RuleBasedHandGrasp
-    from hand_urdf.arm import palm_pose
     from policies.coordinator import HAND_THRESHOLDS
     ctrl = RuleBasedHandGrasp(firmware=spec.firmware, thresholds=HAND_THRESHOLDS)
     env = gym.make("TendonHand/HandGrasp-v0", objects=spec.object, randomise=True, device_controller=ctrl,
                    render_mode="rgb_array" if spec.record_video else None).unwrapped
     try:
-        obs, info = env.reset(seed=spec.seed)
-        start_xy = np.asarray(info["object_position"], dtype=float)[:2]
-        dt = 1.0 / env.control_hz
-        tension, excursion, tcp, frames = [], [], [], []
-        every = max(1, int(round(env.control_hz / spec.video_fps)))
-        ready_tick, q_true, steps = None, None, 0
-        while True:
-            obs, _, term, trunc, info = env.step(ctrl.act(obs, dt))
-            steps += 1
-            tension.append(obs["tension"])
-            excursion.append(obs["excursion"])
-            tcp.append(palm_pose(obs["arm_joints"].astype(float))[0])
-            if spec.record_video and steps % every == 0:
-                frames.append(env.render())
-            if ready_tick is None:
-                ready_tick = next((t for t, e, _ in ctrl.record.hand_events if e == "READY"), None)
-            if ready_tick is not None and q_true is None and info["tick"] >= ready_tick + POSTURE_DELAY_S * 1000:
-                q_true = _true_deg(info["q"])
-            if term or trunc:
-                break
+        ep = run_episode(env, ctrl, spec)
     finally:
         env.close()
-    est = ctrl.estimates()
-    feats = features_of(est)
-    summary = {**spec.to_dict(), "category": info["category"], "material": info["material"],
-               "success": bool(info["is_success"]), "found": True, "grasped": ready_tick is not None,
-               "fracture": bool(info["fracture"]), "dropped": bool(info["dropped"]), "found_s": 0.0,
-               "grasp_s": None if ready_tick is None else ready_tick / 1000.0, "episode_s": float(info["time"]),
-               "contact_side": None, "object_xy_m": start_xy.tolist(), "located_xy_m": None, "features": feats,
-               "q_est_deg": _angles_deg(est).tolist(), "q_true_deg": None if q_true is None else q_true.tolist(),
-               "hand_events": [[int(t), e] for t, e, _ in ctrl.record.hand_events]}
-    arrays = {"tension_N": np.concatenate(tension).astype(np.float32),
-              "excursion_m": np.concatenate(excursion).astype(np.float32),
-              "tcp_m": np.asarray(tcp, dtype=np.float32)}
-    if spec.record_video:
-        arrays["frames"] = np.asarray(frames, dtype=np.uint8)
-    return TrialResult(summary, arrays)
+    summary = common_summary(spec, ep, ctrl.estimates(), ctrl.record.hand_events)
+    summary.update({"found": True, "found_s": 0.0, "contact_side": None, "located_xy_m": None})
+    return TrialResult(summary, ep.arrays())
 
 
 def run_trial(spec: TrialSpec) -> TrialResult:
