@@ -108,6 +108,12 @@ class SweepConfig:
     descent_speed: float = 0.1
     grasp_settle_steps: int = 10  # after the descent, before the grasp command
     grasp_timeout: float = 6.0  # s from the grasp command to the lift flag
+    # a descent the arm's encoders show stalled (the ring of palm, fingers and thumb has landed on the object:
+    # the fingers cannot feel it, their joint axes are vertical) is retried from above with the grasp pose
+    # moved by these offsets (world x, y [m]; -y: farther from the object), then given up
+    retry_offsets: Tuple[Tuple[float, float], ...] = ((0.0, -0.006), (0.008, -0.003), (-0.008, -0.003))
+    stall_steps: int = 10  # control steps over which the descent must make progress
+    stall_progress: float = 1.0e-3  # m it must descend over them
     lift_height: float = 0.05
     lift_speed: float = 0.05
     hold_time: float = 2.5  # s held after the lift before the host stops (the task's success takes 2 s)
@@ -142,6 +148,7 @@ class SweepRecord:
     disturbances: List[Tuple[int, int, str]] = field(default_factory=list)  # (channel, tick, Event name)
     hand_events: List[Tuple[int, str, int]] = field(default_factory=list)  # (tick, HandEvent name, arg)
     located: List[Located] = field(default_factory=list)
+    retries: int = 0  # stalled descents retried
 
 
 def _rotvec(r: np.ndarray) -> np.ndarray:
@@ -227,6 +234,9 @@ class SweepAndGrasp:
         self._armed_lane = False
         self._watch_from = 0
         self._rearming = False
+        self._retries = 0
+        self._heights: List[float] = []
+        self._grasp_pose = np.zeros(3)
 
     def __call__(self, r) -> Tuple[np.ndarray, float]:
         c = self.coordinator
@@ -437,11 +447,19 @@ class SweepAndGrasp:
                 if abs(counts - target) <= self.grasp_config.cmc_tolerance:
                     p, _ = self._pose(obs)
                     self._goals = [(p - np.array([0.0, 0.0, cfg.descent]), SIDE_GRASP_ROTATION, cfg.descent_speed)]
+                    self._heights = []
                     self._enter(Stage.DESCEND)
                 return zero
             return a
         if s == Stage.DESCEND:
             a, done = self._follow(obs, control_dt)
+            p, _ = self._pose(obs)
+            self._heights.append(float(p[2]))
+            goal_z = self._grasp_pose[2]
+            if (not done and len(self._heights) > cfg.stall_steps and p[2] > goal_z + 3e-3
+                    and self._heights[-cfg.stall_steps - 1] - p[2] < cfg.stall_progress):
+                self._retry_descent(p)
+                return zero
             if done:
                 self._wait += 1
                 if self._wait > cfg.grasp_settle_steps:
@@ -509,9 +527,25 @@ class SweepAndGrasp:
         high = np.array([p[0], p[1] - cfg.back_off, up])
         grasp = side_grasp_pose((f.x, 0.0), f.surface_y, cfg.width_guess, cfg.grasp_height,
                                 self.hand.palm.thickness / 2.0, cfg.approach_gap)
+        self._grasp_pose = grasp
         over = grasp + np.array([0.0, 0.0, cfg.descent])
         self._goals = [(back, SWEEP_ROTATION, cfg.travel_speed), (high, SWEEP_ROTATION, cfg.travel_speed),
                        (high, SIDE_GRASP_ROTATION, cfg.travel_speed), (over, SIDE_GRASP_ROTATION, cfg.travel_speed)]
+
+    def _retry_descent(self, p: np.ndarray) -> None:
+        """The descent stalled: rise back over the grasp pose moved by the next retry offset (or give up)."""
+        cfg = self.config
+        if self._retries >= len(cfg.retry_offsets):
+            self._enter(Stage.DONE)
+            return
+        dx, dy = cfg.retry_offsets[self._retries]
+        self._retries += 1
+        self.record.retries += 1
+        over = self._grasp_pose + np.array([dx, dy, cfg.descent])
+        self._grasp_pose = self._grasp_pose + np.array([dx, dy, 0.0])
+        self._goals = [(np.array([p[0], p[1] - 0.005, over[2]]), SIDE_GRASP_ROTATION, cfg.travel_speed),
+                       (over, SIDE_GRASP_ROTATION, cfg.travel_speed)]
+        self._enter(Stage.APPROACH)
 
     def _plan_around(self, p: np.ndarray) -> None:
         """After a dorsal contact: rise, go past the object's far (-y) side, centred on it across the sweep,
