@@ -50,15 +50,21 @@ def _quat(r: np.ndarray) -> Tuple[float, float, float, float]:
 #   with the width, so wider objects sit farther off the palm (POWER_GAP_PER_DIAMETER);
 # * the 80 mm spheres at 147.5 mm were squeezed out of the ring: the finger pads and the thumb touch them on
 #   the palm's side of their equator and push them 22 mm palmar-ward, they slip out in the hold (0/6); at
-#   137.5 mm 11/12 (gap 2-8 mm), 0/12 at 157.5. So the axis stays near 140 mm for every width
-#   (POWER_X_PER_DIAMETER).
+#   137.5 mm 11/12 (gap 2-8 mm), 0/12 at 157.5. So from 65 mm on the axis comes back toward the MCPs, to
+#   140 mm at 80 mm and beyond (the fingers, of fixed length, reach past a wide object's equator only
+#   nearer their base), while up to 65 mm it keeps issue 9's slope (the rigid 65 mm sphere slips 5-7 mm in
+#   the lift at 140-141 mm, 0/6, 3/3 at 143.75; the ketchup bottle, 60 mm, reaches 15.1 N, its fracture
+#   force, at 140.5 mm, 13.0 N at 142.5).
 #
-# Chosen from paired runs of the same 3 units (sideways objects, 45 trials): x slope 0.25 / gap 0 (issue 9)
-# 36/45; 0.10 / 0.10 40/45; 0 / 0.075 40/45; 0.05 / 0.075 42/45 (the rigid 65 mm sphere slips 5-7 mm in the
-# lift, 0/3, against 3/3 at issue 9's 143.75 mm). The windows are narrow: see experiments.hand_grasp
-# --placement-error for what a misplaced pose does.
+# Compared on paired runs of the same 3 randomised units (the 15 sideways objects, 45 trials): issue 9's
+# 36/45; a straight x slope of 0.10 with a gap slope of 0.10: 40/45; 0 / 0.075: 40/45; 0.05 / 0.075: 42/45
+# (the rigid 65 mm sphere 0/3; the ketchup bottle fractured); these breakpoints with 0.075: 44/45 (the rigid
+# 90/60 cone dropped once at 140 mm; 3/3 at 142 mm, but there the rigid 70 mm cylinder, at 143 mm, 2/3). The
+# windows are a few mm wide: see experiments.hand_grasp --placement-error for what a misplaced pose does.
 POWER_X = 0.140  # m, palm-frame x of a 50 mm object's axis
-POWER_X_PER_DIAMETER = 0.05  # m/m: slightly farther out for larger objects (141 mm at 70 mm, 142 at 90)
+POWER_X_PER_DIAMETER = 0.25  # m/m below POWER_X_WIDTHS[0] (narrower objects nearer the MCPs)
+POWER_X_WIDTHS = (0.050, 0.065, 0.080)  # m: breakpoints of the sideways placement (held beyond the last)
+POWER_X_AT = (0.140, 0.14375, 0.140)  # m: palm x of the object's axis at those widths (linear between)
 # short objects (< 70 mm tall) grasped from the top keep issue 9's slope on their height (the 50 mm spheres,
 # 59 mm tall: 142 mm); 10 mm farther out the soft one slips 5.5 mm in the lift (0/3, rigid 2/3)
 TOP_X_PER_HEIGHT = 0.25  # m/m
@@ -78,9 +84,13 @@ def power_grasp_width(size: Sequence[float]) -> float:
 
 def power_grasp_x(size: Sequence[float]) -> float:
     """Palm-frame x [m] of the object's centre in the grasp pose, from its extent ``size`` (3,) [m]: from
-    its width in a sideways pose, from its height in a top pose."""
-    slope = POWER_X_PER_DIAMETER if size[2] >= 0.07 else TOP_X_PER_HEIGHT
-    return POWER_X + slope * (power_grasp_width(size) - 0.05)
+    its width in a sideways pose (:data:`POWER_X_WIDTHS`, :data:`POWER_X_AT`), from its height in a top pose."""
+    w = power_grasp_width(size)
+    if size[2] < 0.07:
+        return POWER_X + TOP_X_PER_HEIGHT * (w - 0.05)
+    if w < POWER_X_WIDTHS[0]:
+        return POWER_X + POWER_X_PER_DIAMETER * (w - POWER_X_WIDTHS[0])
+    return float(np.interp(w, POWER_X_WIDTHS, POWER_X_AT))
 
 
 def power_grasp_clearance(width: float) -> float:

@@ -3,7 +3,7 @@
 * geometry (numpy, no simulation): the placement is a function of the object's width only; the descending
   ring of palm, rest fingers and opposed thumb (hand_urdf.kinematics link boxes, projected along the descent)
   lands 3.4 mm deep on a 70 mm cylinder at the old placement (8 mm gap, x 145 mm: the little finger's pad on
-  its top edge) and 0.5 mm at the new one (wider prisms still overlap the thumb's pad: the 80 mm spheres and
+  its top edge) and 1.1 mm at the new one (wider prisms still overlap the thumb's pad: the 80 mm spheres and
   the 90/60 cone are narrower at its height);
   :class:`experiments.hand_grasp.MisplacedGraspTask` moves the grasp pose by exactly the placement error;
 * the rule-based grasp (``TendonHand/HandGrasp-v0``, randomised unit, one trial each) lifts 5 cm and holds
@@ -92,12 +92,14 @@ def test_placement_depends_on_the_width_only_and_stays_near_the_proximal_phalang
     for w in (0.05, 0.065, 0.07, 0.08, 0.09):
         x = power_grasp_x((w, w, 0.1))
         assert x == power_grasp_x((w, w + 0.02, 0.2))  # the narrower horizontal extent, any height
-        assert 0.140 <= x <= 0.145  # 29-34 mm beyond the middle finger's MCP (palm x 115 mm)
+        assert 0.140 <= x <= 0.145  # 25-30 mm beyond the middle finger's MCP (palm x 115 mm)
+    # the 80 mm spheres were squeezed out of the ring at issue 9's 147.5 mm (0/6 lifted), held at 137.5-141.5
+    assert power_grasp_x((0.08, 0.08, 0.089)) <= 0.1415
     assert power_grasp_clearance(POWER_CLEARANCE_FROM) == 0.0 == power_grasp_clearance(0.04)
     assert 0.0 < power_grasp_clearance(0.07) < power_grasp_clearance(0.09)
 
 
-def test_descending_ring_clears_the_70mm_cylinder_at_the_new_placement_and_not_at_the_old():
+def test_descending_ring_lands_shallower_on_the_70mm_cylinder_than_at_the_old_placement():
     w = 0.07
     old, link = ring_clearance(w, 0.145, GAP)
     assert old < -0.002 and link == "little_pad", (old, link)  # the old placement lands on its top edge
