@@ -31,9 +31,11 @@ def make(**kw):
     return gym.make("TendonHand/BlindGrasp-v0", **kw).unwrapped
 
 
-def test_blind_grasp_passes_gymnasium_check_env():
+def test_blind_grasp_passes_gymnasium_and_sb3_check_env():
+    from stable_baselines3.common.env_checker import check_env as sb3_check
     env = gym.make("TendonHand/BlindGrasp-v0", objects="cylinder_d50_rigid", control_hz=100)
     check_env(env.unwrapped, skip_render_check=True)
+    sb3_check(env.unwrapped, warn=True)
     env.close()
 
 

@@ -11,9 +11,11 @@ per axis), its yaw random for non-round objects. The hand starts at the *grasp p
   mid-height (at least 45 mm above the table so that the little finger clears it);
 * ``top`` (shorter objects): palm horizontal above the object, palmar side down, thumb side away from the arm.
 
-The object's axis sits in front of the proximal phalanges (palm x 140 mm for a 50 mm object, +2.5 mm per
-10 mm of diameter: :func:`power_grasp_x`, from the opposed thumb's joint-space search) and its surface
-``approach_gap`` (8 mm) off the palmar surface.
+The object's axis sits in front of the proximal phalanges (palm x from
+:func:`hand_urdf.grasp_geometry.power_grasp_x`: 140 mm for a 50 mm object, 143.75 mm at 65 mm, 140 mm from
+80 mm on, from the opposed thumb's search and the rule-based grasp over the blind-grasp set) and its surface
+``approach_gap`` (8 mm) plus :func:`~hand_urdf.grasp_geometry.power_grasp_clearance` (0.075 mm per mm of width
+beyond 50 mm, so that the descending hand clears wider objects) off the palmar surface.
 
 **Reward** per step (ground truth, evaluation-side only):
 
