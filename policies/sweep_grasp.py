@@ -8,17 +8,23 @@ Sequence, as in the paper:
    forced extension raises the tension, forced flexion lowers it (Fig. 13a; the state machine's disturbance
    detection in HOLD).
 2. **Sweeps**: palmar, dorsal, palmar lanes across the search area (:func:`hand_urdf.grasp_geometry.sweep_lanes`)
-   with the fingers pointing down, 20 mm above the table.
-3. **Localisation** by the first disturbance: the fingers that report it say where the object is across
-   the sweep (their mean x: the fingers sit 21 mm apart), the hand's position when it has stopped says where
-   its surface is along the sweep.
-4. **Approach**: after a palmar contact the hand backs off, rises, turns its fingers from down to along +x
-   and comes down over the object from above (the pre-grasp pose of HandGrasp, turned to face +y); after a
-   dorsal contact it first goes round to the object's other side ("from behind") and sweeps palmar onto it
-   again, which locates the surface it will grasp.
+   with the fingers pointing down, 20 mm above the table, from the far side toward the arm; dorsal lanes tilt
+   the fingers 25 deg toward the sweep; every lane re-arms the channels (a fresh hold baseline in its pose).
+3. **Localisation** by the first disturbance, then a second touch: the hand backs off 20 mm, centres its
+   finger row on the reporting finger and touches again at 0.03 m/s; the fingers that report the second
+   touch say where the object is across the sweep (their mean x: the fingers sit 21 mm apart), the hand's
+   position where that touch began (plus the fingers' palmar reach) where its surface is.
+4. **Approach**: the hand backs off, rises, turns its fingers from down to along +x and comes down over the
+   object from above (the pre-grasp pose of HandGrasp, turned to face +y,
+   :func:`hand_urdf.grasp_geometry.side_grasp_pose`); after a dorsal contact it first goes round to the
+   object's other side ("from behind") and sweeps palmar onto it again. A descent the arm's encoders show
+   stalled (the hand landed on the object) is retried from above with the pose moved (``retry_offsets``).
 5. **Grasp**: the coordinator's grasp layer (thumb opposition, contact-pause, loading with rigidity
    evaluation, halting on soft objects), then the lift and the hold (as
    :class:`experiments._controllers.RuleBasedHandGrasp` does from a known pose).
+
+Measured on the 17-object set: see docs/design_notes.md ("Blind sweep-and-grasp") for the localisation errors
+and the success rate, and why they fall short of the issue's targets.
 
 Two halves, as on the real hand: the **device** half (``reset(calibration)``, ``__call__(reading) ->
 (duties (5,), cmc_duty)``) runs every 1 ms tick on the raw readings; the **host** half (``act(obs,
