@@ -26,24 +26,15 @@ import numpy as np
 
 from envs.core import ACTION_LINEAR, ACTION_SIZE, TickReading
 from envs.tasks.hand_grasp import DESCENT
-from policies.coordinator import CMC_COUNTS_PER_DEG, GraspConfig, GraspType, HandCommand, HandCoordinator, HandEvent, Phase
+from policies.coordinator import (CMC_COUNTS_PER_DEG, GraspConfig, GraspType, HandCommand, HandCoordinator, HandEvent,
+                                  Phase, thumb_opposed)
 from hand_urdf.arm import palm_pose
-from policies.reference_tables import channel_tables
+from policies.reference_tables import cached_channel_tables
 from policies.state_machine import Thresholds
 
 GRASPS = {"power": HandCommand.GRASP_POWER, "tripod": HandCommand.GRASP_TRIPOD}
 GRASP_TYPES = {"power": GraspType.POWER, "tripod": GraspType.TRIPOD}
 SETTLE_STEPS = 10  # host steps waited after the descent before the grasp command (0.2 s at 50 Hz)
-_TABLES: Dict[str, list] = {}
-
-
-def _tables(orientation: str) -> list:
-    """Every channel's reference tables for a named hand orientation (computed once per process)."""
-    if orientation not in _TABLES:
-        _TABLES[orientation] = channel_tables(orientation=orientation)
-    return _TABLES[orientation]
-
-
 def grasp_config(cmc_deg: Optional[Dict[str, float]] = None) -> GraspConfig:
     """The coordinator's grasp config with the opposition targets of ``cmc_deg`` (grasp type name ->
     degrees, e.g. ``{"power": 90.0}``) as counts of the CMC encoder; everything else its defaults."""
@@ -140,7 +131,7 @@ class RuleBasedHandGrasp:
 
     def _configure(self) -> None:
         cal = self.calibration
-        args = (_tables(self.orientation), list(cal.pairs), cal.metres_per_count, self.thresholds)
+        args = (cached_channel_tables(self.orientation), list(cal.pairs), cal.metres_per_count, self.thresholds)
         if self.firmware:
             from firmware_port.fsm import FirmwareHandCoordinator
             self.coordinator = FirmwareHandCoordinator(*args, grasp=self.grasp_config)
@@ -195,11 +186,8 @@ class RuleBasedHandGrasp:
         if not self._sent:
             if self._to_descend > 0.0 and not self._opposed:
                 # first the thumb opposes in free space (the encoder at the target), then the hand descends
-                cal = self.calibration
-                target = self.grasp_config.of(GRASP_TYPES[self.grasp]).cmc_target
-                counts = (float(obs["thumb_rotation"][0]) - cal.cmc_range[0]) * cal.cmc_counts_per_rad \
-                    if self.observation == "calibrated" else float(obs["thumb_rotation"][0])
-                self._opposed = abs(counts - target) <= self.grasp_config.cmc_tolerance
+                self._opposed = thumb_opposed(obs["thumb_rotation"][0], self.calibration, self.observation,
+                                              self.grasp_config, GRASP_TYPES[self.grasp])
                 return a
             if self.descended < self._to_descend - 1e-9:
                 # bring the hand down onto the grasp pose while the thumb opposes

@@ -181,6 +181,18 @@ HAND_THRESHOLDS: Tuple[Thresholds, ...] = tuple(
 CMC_COUNTS_PER_DEG = DEFAULT_HAND.motor.encoder_cpr * DEFAULT_HAND.thumb.cmc_worm_ratio / 360.0
 
 
+def thumb_opposed(thumb_rotation: float, calibration: Any, observation: str, grasp: GraspConfig,
+                  grasp_type: GraspType) -> bool:
+    """Whether the host's observation of the thumb CMC encoder (``obs["thumb_rotation"][0]``: rad in the
+    ``calibrated`` observation, counts in the ``raw`` one) is within the grasp config's tolerance of the grasp
+    type's opposition target; ``calibration``: the unit's device calibration (``cmc_range`` [rad],
+    ``cmc_counts_per_rad``)."""
+    value = float(thumb_rotation)
+    counts = (value - calibration.cmc_range[0]) * calibration.cmc_counts_per_rad if observation == "calibrated" \
+        else value
+    return abs(counts - grasp.of(grasp_type).cmc_target) <= grasp.cmc_tolerance
+
+
 @dataclass(frozen=True)
 class GraspTypeConfig:
     """One grasp type: its thumb CMC opposition target [encoder counts], its channels and the fewest

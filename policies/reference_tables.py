@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from typing import List
+from typing import Dict, List
 
 from hand_urdf.channels import PSF_CHANNELS
 from hand_urdf.frames import Orientation
@@ -186,3 +186,14 @@ def channel_tables(preload: SpringPreload | str = "late_pip", orientation: Orien
     """One table set per PSF channel, in :data:`CHANNELS` order (what the hand coordinator and the
     firmware's ``PSF_TABLES_BY_CHANNEL`` hold)."""
     return [build_tables(c, preload, orientation, hand) for c in CHANNELS]
+
+
+_CHANNEL_TABLES: Dict[str, List[FingerTables]] = {}
+
+
+def cached_channel_tables(orientation: str) -> List[FingerTables]:
+    """:func:`channel_tables` for a named hand orientation with the default preload and hand, computed once per
+    process (the rule-based hand controllers pick the set for how the hand is held at every episode's start)."""
+    if orientation not in _CHANNEL_TABLES:
+        _CHANNEL_TABLES[orientation] = channel_tables(orientation=orientation)
+    return _CHANNEL_TABLES[orientation]
