@@ -46,14 +46,14 @@ import numpy as np
 
 from hand_urdf.arm import palm_pose
 from hand_urdf.channels import PSF_CHANNELS
-from hand_urdf.grasp_geometry import (DORSAL_TILT, SIDE_GRASP_ROTATION, SWEEP_ROTATION, SearchArea,
-                                      side_grasp_pose, sweep_height, sweep_leads, sweep_lanes, sweep_rotation,
-                                      sweep_y_range)
+from hand_urdf.grasp_geometry import (DORSAL_TILT, SIDE_GRASP_ROTATION, SWEEP_ROTATION, SWEEP_TIP_HEIGHT,
+                                      SearchArea, side_grasp_pose, sweep_height, sweep_leads, sweep_lanes,
+                                      sweep_rotation, sweep_y_range)
 from hand_urdf.kinematics import finger_mcp_origin
 from hand_urdf.params import DEFAULT_HAND, HandParams
 
-from .coordinator import GraspConfig, GraspType, HandCommand, HandCoordinator, HandEvent, Phase
-from .reference_tables import channel_tables
+from .coordinator import GraspConfig, GraspType, HandCommand, HandCoordinator, HandEvent, Phase, thumb_opposed
+from .reference_tables import cached_channel_tables
 from .state_machine import Command, Event, Thresholds
 
 # the env's action layout (envs.core; a test checks they agree): 5 duties, CMC duty, EE linear, EE angular
@@ -63,13 +63,9 @@ ANGULAR = slice(9, 12)
 N = len(PSF_CHANNELS)
 DISTURBANCES = (Event.FORCED_EXTENSION, Event.FORCED_FLEXION, Event.SUPPORT_LOST)
 GIVE_UP = ("ABORTED", "OPPOSE_TIMEOUT", "CLOSE_TIMEOUT", "LOAD_TIMEOUT")  # the grasp layer's failures
-_TABLES: Dict[str, list] = {}
-
-
-def _tables(orientation: str) -> list:
-    if orientation not in _TABLES:
-        _TABLES[orientation] = channel_tables(orientation=orientation)
-    return _TABLES[orientation]
+# ms from the last channel's PRELOADED until every channel has its hold baseline (the state machine takes it
+# hold_settle = 50 ticks after entering HOLD), with margin for the control step
+BASELINE_WAIT_MS = 80.0
 
 
 class Stage(enum.IntEnum):
@@ -205,6 +201,8 @@ class SweepAndGrasp:
         self.z_sweep = self._z[1]
         # dorsal: the tilted fingers' backs lead; the object's +y surface is about there when the hand stops
         self._dorsal_reach = sweep_leads(self._rot[-1], hand)[1]
+        # palm-origin z at which the fingertips are clear_height above the table
+        self._z_clear = config.clear_height + (self.z_sweep - SWEEP_TIP_HEIGHT)
         # each finger's offset across the sweep (palm y_p) and the thumb's (its CMC base: the IP's own reach)
         self._finger_yp = [float(finger_mcp_origin(i, hand)[1]) for i in range(4)] + [float(hand.palm.thumb_base[1])]
         self.coordinator: Any = None
@@ -212,13 +210,12 @@ class SweepAndGrasp:
     # ================================================================== device half (1 kHz)
     def reset(self, calibration) -> None:
         self.calibration = calibration
-        self.coordinator = self.factory(_tables("sideways"), list(calibration.pairs), calibration.metres_per_count,
+        self.coordinator = self.factory(cached_channel_tables("sideways"), list(calibration.pairs), calibration.metres_per_count,
                                         self.thresholds, grasp=self.grasp_config)
         self._finger_cmds: List[Command] = [Command.PRELOAD]  # the host's per-finger commands, one per tick
         self._hand_cmd = HandCommand.NONE
         self._grasping = False
         self.preloaded = [False] * N
-        self.released = [False] * N
         self.lift = False
         self.phase = Phase.IDLE
         self.events: List[Tuple[int, int, Event]] = []  # (channel, tick, event): the device's reports
@@ -230,7 +227,6 @@ class SweepAndGrasp:
         self.found: Optional[Located] = None
         self._wait = 0
         self._goals: List[Tuple[np.ndarray, np.ndarray, float]] = []
-        self._grasp_step = 0
         self.lifted = 0.0
         self._confirmed = False
         self._opposing = False
@@ -240,7 +236,7 @@ class SweepAndGrasp:
         self._armed_lane = False
         self._watch_from = 0
         self._rearming = False
-        self._retries = 0
+        self._probe_end = 0.0
         self._heights: List[float] = []
         self._grasp_pose = np.zeros(3)
 
@@ -256,8 +252,6 @@ class SweepAndGrasp:
                 self.events.append((i, t, e))
                 if e == Event.PRELOADED:
                     self.preloaded[i] = True
-                elif e == Event.RELEASED:
-                    self.released[i] = True
                 elif e in DISTURBANCES:
                     self.record.disturbances.append((i, t, e.name))
             return np.array([float(f.duty) for f in out.fingers]), float(out.cmc_duty)
@@ -335,14 +329,10 @@ class SweepAndGrasp:
         s = self.stage
         zero = np.zeros(ACTION_SIZE, dtype=np.float32)
         if s == Stage.PRELOAD:
-            if all(self.preloaded):
-                self._wait += 1
-                # the state machine takes its hold baseline hold_settle ticks after PRELOADED
-                if self._wait * control_dt * 1000.0 > 80:
-                    self._wait = 0
-                    self._lane_goals(self.lane)
-                    self._armed_lane = True  # preloaded in this lane's pose
-                    self._enter(Stage.SWEEP)
+            if self._baselines_taken(control_dt):
+                self._lane_goals(self.lane)
+                self._armed_lane = True  # preloaded in this lane's pose
+                self._enter(Stage.SWEEP)
             return zero
         if s in (Stage.SWEEP, Stage.RESWEEP):
             if len(self._goals) == 1 and not self._armed:  # watching only while moving along the lane
@@ -383,7 +373,7 @@ class SweepAndGrasp:
                 back = np.array([p[0], p[1] - cfg.probe_back, p[2]])
                 centred = np.array([f.x, p[1] - cfg.probe_back, p[2]])
                 self._goals = [(back, r, cfg.travel_speed), (centred, r, cfg.travel_speed)]
-                self._probe = (f, p[1] + cfg.probe_length - cfg.probe_back)
+                self._probe_end = p[1] + cfg.probe_length - cfg.probe_back
                 self._armed = False
                 self._enter(Stage.PROBE)
             elif f.side == "palmar":
@@ -397,7 +387,7 @@ class SweepAndGrasp:
                 self._enter(Stage.AROUND)
             return zero
         if s == Stage.PROBE:
-            f, end = self._probe
+            f = self.found
             if not self._armed:
                 a, done = self._follow(obs, control_dt)
                 if not done:
@@ -405,7 +395,7 @@ class SweepAndGrasp:
                 if not self._rearm(control_dt):
                     return zero
                 p, r = self._pose(obs)
-                self._goals = [(np.array([p[0], end, p[2]]), r, cfg.probe_speed)]
+                self._goals = [(np.array([p[0], self._probe_end, p[2]]), r, cfg.probe_speed)]
                 self._armed = True
                 self._watch_from = self.tick
                 return zero
@@ -446,11 +436,8 @@ class SweepAndGrasp:
             if len(self._goals) <= 1:
                 self._opposing = True  # over the object: oppose the thumb in free space
             if done:
-                cal = self.calibration
-                target = self.grasp_config.of(GraspType.POWER).cmc_target
-                rot = float(obs["thumb_rotation"][0])
-                counts = (rot - cal.cmc_range[0]) * cal.cmc_counts_per_rad if self.observation == "calibrated" else rot
-                if abs(counts - target) <= self.grasp_config.cmc_tolerance:
+                if thumb_opposed(obs["thumb_rotation"][0], self.calibration, self.observation, self.grasp_config,
+                                 GraspType.POWER):
                     p, _ = self._pose(obs)
                     self._goals = [(p - np.array([0.0, 0.0, cfg.descent]), SIDE_GRASP_ROTATION, cfg.descent_speed)]
                     self._heights = []
@@ -506,13 +493,20 @@ class SweepAndGrasp:
             self._finger_cmds = [Command.STOP, Command.PRELOAD]
             self._wait = 0
             return False
-        if all(self.preloaded):
-            self._wait += 1
-            # the state machine takes its baseline hold_settle (50) ticks after PRELOADED
-            if self._wait * control_dt * 1000.0 > 80:
-                self._wait = 0
-                self._rearming = False
-                return True
+        if self._baselines_taken(control_dt):
+            self._rearming = False
+            return True
+        return False
+
+    def _baselines_taken(self, control_dt: float) -> bool:
+        """Call every step while waiting: True once every channel has reported PRELOADED and
+        :data:`BASELINE_WAIT_MS` has passed since (each then holds with its baseline taken)."""
+        if not all(self.preloaded):
+            return False
+        self._wait += 1
+        if self._wait * control_dt * 1000.0 > BASELINE_WAIT_MS:
+            self._wait = 0
+            return True
         return False
 
     def _located(self, obs, hits, stage: Stage) -> None:
@@ -528,9 +522,8 @@ class SweepAndGrasp:
     def _plan_approach(self, p: np.ndarray) -> None:
         """Back off, rise, turn the fingers to +x, go over the object's grasp pose (``descent`` above it)."""
         cfg, f = self.config, self.found
-        up = cfg.clear_height + (self.z_sweep - 0.020)
         back = np.array([p[0], p[1] - cfg.back_off, p[2]])
-        high = np.array([p[0], p[1] - cfg.back_off, up])
+        high = np.array([p[0], p[1] - cfg.back_off, self._z_clear])
         grasp = side_grasp_pose((f.x, 0.0), f.surface_y, cfg.width_guess, cfg.grasp_height,
                                 self.hand.palm.thickness / 2.0, cfg.approach_gap)
         self._grasp_pose = grasp
@@ -541,11 +534,10 @@ class SweepAndGrasp:
     def _retry_descent(self, p: np.ndarray) -> None:
         """The descent stalled: rise back over the grasp pose moved by the next retry offset (or give up)."""
         cfg = self.config
-        if self._retries >= len(cfg.retry_offsets):
+        if self.record.retries >= len(cfg.retry_offsets):
             self._enter(Stage.DONE)
             return
-        dx, dy = cfg.retry_offsets[self._retries]
-        self._retries += 1
+        dx, dy = cfg.retry_offsets[self.record.retries]
         self.record.retries += 1
         over = self._grasp_pose + np.array([dx, dy, cfg.descent])
         self._grasp_pose = self._grasp_pose + np.array([dx, dy, 0.0])
@@ -557,8 +549,7 @@ class SweepAndGrasp:
         """After a dorsal contact: rise, go past the object's far (-y) side, centred on it across the sweep,
         come down to the sweep height (the re-sweep then runs palmar onto it)."""
         cfg, f = self.config, self.found
-        up = cfg.clear_height + (self.z_sweep - 0.020)
         y0 = f.surface_y - 2.0 * cfg.area.max_radius - cfg.palmar_reach - 0.01
-        self._goals = [(np.array([p[0], p[1], up]), self._rot[-1], cfg.travel_speed),
-                       (np.array([f.x, y0, up]), SWEEP_ROTATION, cfg.travel_speed),
+        self._goals = [(np.array([p[0], p[1], self._z_clear]), self._rot[-1], cfg.travel_speed),
+                       (np.array([f.x, y0, self._z_clear]), SWEEP_ROTATION, cfg.travel_speed),
                        (np.array([f.x, y0, self.z_sweep]), SWEEP_ROTATION, cfg.travel_speed)]

@@ -86,13 +86,11 @@ class BlindGraspTask(HandGraspTask):
         self.first_touch_tick: Optional[int] = None
         self.knocked = False
         self.tilt_deg = 0.0
-        self._ticks = 0
 
     def after_tick(self) -> None:
         super().after_tick()
-        self._ticks += 1
         if self.first_touch_tick is None and self._touching():
-            self.first_touch_tick = self._ticks
+            self.first_touch_tick = self.env.tick  # the env counts the tick before its task's after_tick
 
     def _touching(self) -> bool:
         """Any contact between the hand-arm body and the object (soft objects: their penalty contacts)."""
