@@ -178,3 +178,38 @@ def test_firmware_in_the_loop_sweeps_the_same(lane1_python):
     assert c["disturbances"] == lane1_python["disturbances"]
     assert c["stages"] == lane1_python["stages"]
     assert c["located_xy_m"] == lane1_python["located_xy_m"]
+
+
+def _to_descent(**env_kwargs):
+    spec = TrialSpec("cylinder_d70_rigid", 3)
+    observation = env_kwargs.get("observation", "calibrated")
+    return blind_trial(spec, max_seconds=9.0, env_kwargs={"area": LANE1, **env_kwargs},
+                       policy_kwargs={"config": SweepConfig(area=LANE1), "observation": observation}).summary
+
+
+@pytest.fixture(scope="module")
+def descent_calibrated():
+    return _to_descent()
+
+
+def test_raw_observation_drives_the_same_sweep_approach_and_opposition(descent_calibrated):
+    # the host reads only the arm's joint angles (rad in both observations) and the CMC encoder (rad or counts):
+    # the same episode, through the thumb-opposed check into the descent
+    raw = _to_descent(observation="raw")
+    stages = [n for _, n in descent_calibrated["stages"]]
+    assert "DESCEND" in stages
+    assert raw["stages"] == descent_calibrated["stages"]
+    assert raw["disturbances"] == descent_calibrated["disturbances"]
+    assert raw["located_xy_m"] == descent_calibrated["located_xy_m"]
+
+
+@pytest.mark.parametrize("control_hz", [
+    pytest.param(20, marks=pytest.mark.xfail(strict=True, reason="measured 14.4 mm off at 20 Hz (the host sees "
+                                             "the touches 50 ms apart): beyond the half-pitch bound")),
+    100, 1000])
+def test_the_sweep_finds_and_locates_at_other_control_rates(control_hz, descent_calibrated):
+    s = blind_trial(TrialSpec("cylinder_d70_rigid", 3), max_seconds=3.5,
+                    env_kwargs={"area": LANE1, "control_hz": control_hz},
+                    policy_kwargs={"config": SweepConfig(area=LANE1)}).summary
+    assert s["found"] and s["contact_side"] == "palmar"
+    assert abs(s["located_xy_m"][0] - s["object_xy_m"][0]) <= 0.5 * DEFAULT_HAND.palm.finger_pitch + 1e-3
