@@ -188,10 +188,8 @@ def thumb_opposed(thumb_rotation: float, calibration: Any, observation: str, gra
     type's opposition target; ``calibration``: the unit's device calibration (``cmc_range`` [rad],
     ``cmc_counts_per_rad``)."""
     value = float(thumb_rotation)
-    # the calibrated reading is the integer count scaled to float32 rad: back to the nearest count, so that both
-    # observations decide alike at the tolerance's edge (unrounded, float32 put a count 1e-4 over it)
-    counts = round((value - calibration.cmc_range[0]) * calibration.cmc_counts_per_rad) \
-        if observation == "calibrated" else value
+    counts = (value - calibration.cmc_range[0]) * calibration.cmc_counts_per_rad if observation == "calibrated" \
+        else value
     return abs(counts - grasp.of(grasp_type).cmc_target) <= grasp.cmc_tolerance
 
 
