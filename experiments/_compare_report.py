@@ -1,0 +1,157 @@
+"""The comparison's analysis: per-row metrics with bootstrap intervals, the markdown table, the bar plots and
+the estimator comparison read from helper E's committed evaluation (issue 11 item 5).
+
+Metrics of one policy row of one env (its trial summaries, :mod:`experiments._compare_trials`), each a mean
+with its percentile-bootstrap 95 % interval (:func:`experiments._compare_stats.estimate`):
+
+* ``success``: share of trials with the task's success;
+* ``fracture``: share of trials that broke the object;
+* ``recognition``: share of the row's grasps recognised (geometry and stiffness) by leave-one-out over the
+  row's own grasps (:mod:`experiments._compare_recognition`); ``None`` (n/a) for a policy that gives no
+  estimates (random, learned) and for FingerGrasp;
+* ``success_s``: time to success [s], over the successful trials only (``None`` without one);
+* ``peak_tension_N``: the episode's peak tendon tension [N] over all trials (FingerGrasp: true; hand
+  envs: the calibrated sensor's, 1 kHz).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ._compare_recognition import leave_one_out  # noqa: E402
+from ._compare_stats import LEVEL, RESAMPLES, SEED, estimate  # noqa: E402
+
+# (key, column title, unit of the value; "rate" values are shown in %)
+METRICS = (("success", "success", "rate"), ("fracture", "fracture", "rate"),
+           ("recognition", "recognition", "rate"), ("success_s", "time to success [s]", "s"),
+           ("peak_tension_N", "peak tension [N]", "N"))
+ENV_TITLES = {"finger": "FingerGrasp-v0", "hand": "HandGrasp-v0", "blind": "BlindGrasp-v0"}
+ESTIMATOR_EVALUATION = Path(__file__).resolve().parent.parent / "policies" / "models" / "estimator" / "evaluation.json"
+
+
+def row_metrics(trials: Sequence[Dict[str, Any]], recognises: bool) -> Dict[str, Any]:
+    """The metrics (module docstring) of one row's trial summaries; ``recognises``: the policy gives
+    estimates (the rule-based rows of the hand envs)."""
+    out: Dict[str, Any] = {
+        "success": estimate([float(t["success"]) for t in trials]),
+        "fracture": estimate([float(t["fracture"]) for t in trials]),
+        "success_s": estimate([t["success_s"] for t in trials]),
+        "peak_tension_N": estimate([t["peak_tension_N"] for t in trials]),
+    }
+    loo = leave_one_out(trials) if recognises else None
+    out["recognition"] = estimate([float(v) for v in loo["object"]]) if loo else None
+    out["geometry_recognition"] = estimate([float(v) for v in loo["geometry"]]) if loo else None
+    if recognises and loo is None:
+        out["recognition_note"] = "fewer than 4 grasps with a feature: no leave-one-out recognizer"
+    return out
+
+
+def _cell(m: Optional[Dict[str, Any]], unit: str) -> str:
+    if m is None or m["mean"] is None:
+        return "n/a"
+    if unit == "rate":
+        return f"{m['mean']:.0%} [{m['ci'][0]:.0%}, {m['ci'][1]:.0%}]"
+    return f"{m['mean']:.2f} [{m['ci'][0]:.2f}, {m['ci'][1]:.2f}] (n={m['n']})"
+
+
+def table_lines(env_summary: Dict[str, Any]) -> List[str]:
+    """The markdown table of one env: one line per policy row (a learned policy not shipped says so)."""
+    head = "| policy | trials | " + " | ".join(t for _, t, _ in METRICS) + " |"
+    lines = [head, "|---" * (len(METRICS) + 2) + "|"]
+    for name, row in env_summary["rows"].items():
+        if row["status"] != "ok":
+            lines.append(f"| {name} | 0 | " + " | ".join([row["status"]] * len(METRICS)) + " |")
+            continue
+        m = row["metrics"]
+        lines.append(f"| {name} | {row['n']} | " + " | ".join(_cell(m.get(k), u) for k, _, u in METRICS) + " |")
+    return lines
+
+
+def bar_plot(env: str, env_summary: Dict[str, Any], path: Path) -> Path:
+    """One panel per metric, one bar per policy row (its mean), whiskers the bootstrap 95 % interval; rows
+    where the metric does not apply (or that did not run) get no bar and an "n/a" label."""
+    rows = list(env_summary["rows"].items())
+    names = [n for n, _ in rows]
+    fig, axes = plt.subplots(1, len(METRICS), figsize=(3.2 * len(METRICS), 3.6), squeeze=False)
+    for ax, (key, title, unit) in zip(axes[0], METRICS):
+        for i, (_, row) in enumerate(rows):
+            m = row.get("metrics", {}).get(key) if row["status"] == "ok" else None
+            if m is None or m["mean"] is None:
+                ax.text(i, 0.0, "n/a", ha="center", va="bottom", fontsize=8, color="0.4")
+                continue
+            scale = 100.0 if unit == "rate" else 1.0
+            mean, (lo, hi) = m["mean"] * scale, (c * scale for c in m["ci"])
+            ax.bar(i, mean, color=f"C{i}", width=0.7)
+            ax.errorbar(i, mean, yerr=[[mean - lo], [hi - mean]], color="k", capsize=4, lw=1)
+        ax.set_title(title + (" [%]" if unit == "rate" else ""), fontsize=9)
+        ax.set_xticks(range(len(names)))
+        ax.set_xticklabels(names, rotation=35, ha="right", fontsize=7)
+        if unit == "rate":
+            ax.set_ylim(0, 105)
+    fig.suptitle(f"{ENV_TITLES[env]}: mean and bootstrap 95 % interval ({RESAMPLES} resamples)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+# ----------------------------------------------------------------------------------- learned estimator
+def read_estimator_evaluation(path: Path = ESTIMATOR_EVALUATION) -> Optional[Dict[str, Any]]:
+    """Helper E's committed per-condition evaluation (rule-based vs learned), or None if not shipped."""
+    path = Path(path)
+    if not path.is_file():
+        return None
+    return json.loads(path.read_text())
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, bool) or v is None:
+        return str(v)
+    if isinstance(v, (int, float)):
+        return f"{v:.3g}"
+    return str(v)
+
+
+def _flatten(d: Any, prefix: str = "") -> Dict[str, Any]:
+    """Leaves of a nested dict as ``a.b.c -> value`` (lists of numbers kept as one leaf)."""
+    if not isinstance(d, dict):
+        return {prefix: d}
+    out: Dict[str, Any] = {}
+    for k, v in d.items():
+        out.update(_flatten(v, f"{prefix}.{k}" if prefix else str(k)))
+    return out
+
+
+def estimator_lines(evaluation: Optional[Dict[str, Any]], path: Path = ESTIMATOR_EVALUATION) -> List[str]:
+    """The estimator section of the report: the per-condition comparison as written by
+    ``experiments.learned_estimator`` (its ``conditions`` mapping, condition -> {metric: value}), else
+    every leaf of the file."""
+    lines = ["## Learned estimator vs rule-based (per condition)", ""]
+    if evaluation is None:
+        return lines + [f"not shipped: no `{path.relative_to(path.parents[3])}` in this checkout", ""]
+    lines.append(f"From `{path.relative_to(path.parents[3])}` (helper E's leave-one-condition-out evaluation, "
+                 "read as committed).")
+    lines.append("")
+    conds = evaluation.get("conditions") if isinstance(evaluation, dict) else None
+    if isinstance(conds, dict) and conds and all(isinstance(v, dict) for v in conds.values()):
+        flat = {c: _flatten(v) for c, v in conds.items()}
+        cols = sorted({k for f in flat.values() for k in f})
+        lines += ["| condition | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
+        lines += [f"| {c} | " + " | ".join(_fmt(f.get(k)) for k in cols) + " |" for c, f in flat.items()]
+    else:
+        lines += ["| key | value |", "|---|---|"]
+        lines += [f"| {k} | {_fmt(v)} |" for k, v in _flatten(evaluation).items()]
+    return lines + [""]
+
+
+def bootstrap_note() -> str:
+    return (f"Intervals: percentile bootstrap of the mean, {RESAMPLES} resamples, level {LEVEL:.0%}, "
+            f"generator seed {SEED} (experiments/_compare_stats.py).")
