@@ -6,9 +6,11 @@ with its percentile-bootstrap 95 % interval (:func:`experiments._compare_stats.e
 
 * ``success``: share of trials with the task's success;
 * ``fracture``: share of trials that broke the object;
-* ``recognition``: share of the row's grasps recognised (geometry and stiffness) by leave-one-out over the
-  row's own grasps (:mod:`experiments._compare_recognition`); ``None`` (n/a) for a policy that gives no
-  estimates (random, learned) and for FingerGrasp;
+* ``recognition``: hand envs: share of the row's grasps recognised (geometry and stiffness) by
+  leave-one-out over the row's own grasps (:mod:`experiments._compare_recognition`); FingerGrasp: share of
+  trials whose rigidity evaluation (the state machine's rigid/soft verdict, Section III-C, eq. (13)'s local
+  slope against S_rigid) names the material right (rigid vs soft); ``None`` (n/a) for a policy that gives
+  no estimates (random, learned);
 * ``success_s``: time to success [s], over the successful trials only (``None`` without one);
 * ``peak_tension_N``: the episode's peak tendon tension [N] over all trials (FingerGrasp: true; hand
   envs: the calibrated sensor's, 1 kHz).
@@ -37,15 +39,24 @@ ENV_TITLES = {"finger": "FingerGrasp-v0", "hand": "HandGrasp-v0", "blind": "Blin
 ESTIMATOR_EVALUATION = Path(__file__).resolve().parent.parent / "policies" / "models" / "estimator" / "evaluation.json"
 
 
+def rigidity_correct(trials: Sequence[Dict[str, Any]]) -> List[bool]:
+    """FingerGrasp: whether each trial's rigidity verdict (``rigid_verdict``: 1 rigid, 0 soft, -1 none)
+    names its material right (rigid vs any soft law); no verdict counts as wrong."""
+    return [t["rigid_verdict"] == (1 if t["material"] == "rigid" else 0) for t in trials]
+
+
 def row_metrics(trials: Sequence[Dict[str, Any]], recognises: bool) -> Dict[str, Any]:
     """The metrics (module docstring) of one row's trial summaries; ``recognises``: the policy gives
-    estimates (the rule-based rows of the hand envs)."""
+    estimates (the rule-based rows)."""
     out: Dict[str, Any] = {
         "success": estimate([float(t["success"]) for t in trials]),
         "fracture": estimate([float(t["fracture"]) for t in trials]),
         "success_s": estimate([t["success_s"] for t in trials]),
         "peak_tension_N": estimate([t["peak_tension_N"] for t in trials]),
     }
+    if recognises and trials and "rigid_verdict" in trials[0]:  # FingerGrasp: the rigidity evaluation
+        out["recognition"] = estimate([float(v) for v in rigidity_correct(trials)])
+        return out
     loo = leave_one_out(trials) if recognises else None
     out["recognition"] = estimate([float(v) for v in loo["object"]]) if loo else None
     out["geometry_recognition"] = estimate([float(v) for v in loo["geometry"]]) if loo else None

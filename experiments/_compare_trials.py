@@ -31,15 +31,19 @@ success_s           time from reset to the success [s]: FingerGrasp ``info["succ
 peak_tension_N      FingerGrasp: the env's true ``peak_tension``; hand envs: the largest calibrated 1 kHz
                     sensor tension of any channel over the episode (the observation's, eq. (3))
 episode_s           simulated duration [s]
+wall_s              wall time of the trial [s] (for sizing runs; depends on the machine's load)
 category, material  the object's geometry category and stiffness law (recognition labels; FingerGrasp: the
                     cylinder and the env's ``stiffness``)
 features            the rule-based grasp's recognition feature (:data:`policies.recognition.FEATURES`), or
                     ``None`` (no READY, a finger without an estimate, or a policy without estimates)
+rigid_verdict       FingerGrasp rule-based only: the rigidity evaluation's verdict at the end (1 rigid,
+                    0 soft, -1 none reached; ``Estimates.rigid``)
 ==================  ======================================================================================
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import asdict, dataclass
 from typing import Any, Callable, Dict, Optional, Tuple
 
@@ -52,6 +56,10 @@ ENVS = {"finger": "TendonHand/FingerGrasp-v0", "hand": "TendonHand/HandGrasp-v0"
 RULE_POLICIES = ("rule_python", "rule_firmware")
 RANDOM = "random"
 LEARNED_PREFIX = "learned:"
+FINGER = "middle"  # the FingerGrasp channel of every row (the env's default)
+# env options that define the task or the controller, not how a policy sees and acts: the compare's own
+TASK_KEYS = ("device_controller", "finger", "band", "hold_seconds", "max_seconds", "reward", "stiffness",
+             "fragile", "placement", "objects", "jitter", "approach_gap", "area", "randomise")
 RANDOM_SEED = 20261211  # the random policy's generator: default_rng((RANDOM_SEED, spec.seed))
 
 
@@ -98,12 +106,14 @@ def _learned(name: str):
 
 
 def _env_kwargs(spec: CompareSpec, base: Dict[str, Any]) -> Dict[str, Any]:
-    """``base`` (a learned policy's own env options, or {}) with the trial's object and randomisation laid
-    over it: every row of an env sees the same objects and randomised units."""
-    kw = {k: v for k, v in base.items() if k != "device_controller"}
+    """``base`` (a learned policy's own env options, or {}) with the trial's object, randomisation and task
+    laid over it: every row of an env sees the same objects, randomised units and task constants (band,
+    hold, time limit, finger, object placement at the envs' defaults); a learned policy keeps only how it
+    observes and acts (control rate, observation, history)."""
+    kw = {k: v for k, v in base.items() if k not in TASK_KEYS}
     kw["randomise"] = True
     if spec.env == "finger":
-        kw.update(stiffness=spec.stiffness, fragile=spec.fragile, placement=spec.placement)
+        kw.update(finger=FINGER, stiffness=spec.stiffness, fragile=spec.fragile, placement=spec.placement)
     else:
         kw["objects"] = spec.object
     return kw
@@ -169,10 +179,8 @@ def _finger_rule(spec: CompareSpec) -> Dict[str, Any]:
     if spec.policy == "rule_firmware":
         from firmware_port.fsm import FirmwareFingerStateMachine
         factory = FirmwareFingerStateMachine
-    probe = gym.make(ENVS["finger"]).unwrapped  # the env's band, so that the baseline loads into it
-    band = probe.band
-    probe.close()
-    ctrl = RuleBasedFingerGrasp(band=band, machine_factory=factory)
+    from envs.finger_grasp import DEFAULT_BAND  # the env's band (the compare keeps the default task)
+    ctrl = RuleBasedFingerGrasp(finger=FINGER, band=DEFAULT_BAND, machine_factory=factory)
     env = gym.make(ENVS["finger"], device_controller=ctrl, **_env_kwargs(spec, {})).unwrapped
     try:
         obs, info = env.reset(seed=spec.seed)
@@ -184,7 +192,11 @@ def _finger_rule(spec: CompareSpec) -> Dict[str, Any]:
                 break
     finally:
         env.close()
-    return _summary(spec, info, float(info["peak_tension"]), None)
+    out = _summary(spec, info, float(info["peak_tension"]), None)
+    est = ctrl.estimates()
+    # the rigidity evaluation's verdict (Section III-C): 1 rigid, 0 soft, -1 none reached
+    out["rigid_verdict"] = -1 if est is None else int(est.rigid)
+    return out
 
 
 def _hand_rule(spec: CompareSpec) -> Dict[str, Any]:
@@ -248,6 +260,7 @@ def run_compare_trial(spec: CompareSpec) -> TrialResult:
     """Run one comparison trial (module docstring); module-level so that the backends pickle it by name."""
     if spec.env not in ENVS:
         raise ValueError(f"env must be one of {sorted(ENVS)}, got {spec.env!r}")
+    t0 = time.perf_counter()
     if spec.policy in RULE_POLICIES:
         fn = {"finger": _finger_rule, "hand": _hand_rule, "blind": _blind_rule}[spec.env]
         summary = fn(spec)
@@ -255,4 +268,5 @@ def run_compare_trial(spec: CompareSpec) -> TrialResult:
         summary = _host(spec)
     else:
         raise ValueError(f"unknown policy {spec.policy!r}")
+    summary["wall_s"] = time.perf_counter() - t0  # for sizing the run (not a result: it depends on the load)
     return TrialResult(summary, {})

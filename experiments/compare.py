@@ -58,6 +58,14 @@ QUICK: Dict[str, Dict[str, Any]] = {
     "blind": {"objects": ("cylinder_d50_rigid", "sphere_d65_rigid"), "trials": 1},
 }
 QUICK_CAP_S = {"finger": 1.0, "hand": 1.5, "blind": 1.5}  # s of simulated time per quick episode
+RECOGNITION_NOTE = {
+    "finger": "Recognition here: the rigidity evaluation's rigid/soft verdict against the material (no verdict "
+              "counts as wrong); time to success ends with the 0.5 s hold in the band; peak tension is the true one.",
+    "hand": "Recognition: geometry and stiffness both right, two-stage k-NN (k = 3) fitted on the row's other "
+            "grasps (leave-one-out); a grasp without a feature counts as wrong. Time to success ends with the "
+            "2 s hold; peak tension is the calibrated 1 kHz sensor's, any channel.",
+}
+RECOGNITION_NOTE["blind"] = RECOGNITION_NOTE["hand"]
 ENV_LIMIT_S = {"finger": 4.0, "hand": 12.0, "blind": 45.0}  # the envs' own max_seconds (for the report)
 
 
@@ -125,7 +133,9 @@ def learned_rows(env: str) -> Dict[str, Dict[str, Any]]:
                 rows[n] = {"status": f"load failed: {type(err).__name__}", "error": str(err)}
             continue
         if p.env_id == ENVS[env]:
-            rows[n] = {"status": "ok", "policy": LEARNED_PREFIX + n, "algo": p.algo, "env_kwargs": p.env_kwargs}
+            kw = {k: v if isinstance(v, (str, int, float, bool, list, tuple, dict, type(None))) else repr(v)
+                  for k, v in dict(p.env_kwargs or {}).items()}
+            rows[n] = {"status": "ok", "policy": LEARNED_PREFIX + n, "algo": p.algo, "trained_env_kwargs": kw}
     if EXPECTED_LEARNED[env] not in rows:
         rows[EXPECTED_LEARNED[env]] = {"status": "not shipped", **({"error": reason} if reason else {})}
     return rows
@@ -191,7 +201,7 @@ def main(argv: Optional[Sequence[str]] = None) -> Dict[str, Any]:
             out = {k: v for k, v in row.items() if k != "specs"}
             if row["status"] == "ok":
                 trials = [by_key[s.key()] for s in row["specs"]]
-                recognises = env != "finger" and row["policy"] in RULE_ROWS
+                recognises = row["policy"] in RULE_ROWS
                 out.update(n=len(trials), metrics=row_metrics(trials, recognises), trials=trials,
                            conditions=[[t["object"], t["seed"]] for t in trials])
             env_rows[name] = out
@@ -203,7 +213,7 @@ def main(argv: Optional[Sequence[str]] = None) -> Dict[str, Any]:
                   f"episodes up to {size['episode_limit_s']:g} s of simulated time"
                   + (f"; objects {', '.join(size['objects'])}, {p['trials']} seeds each." if env != "finger"
                      else f"; {size['conditions']}."), ""]
-        lines += table_lines(es) + ["", f"![bars](bars_{env}.png)", ""]
+        lines += table_lines(es) + ["", RECOGNITION_NOTE[env], "", f"![bars](bars_{env}.png)", ""]
     evaluation = read_estimator_evaluation()
     summary["estimator"] = evaluation
     lines += estimator_lines(evaluation)

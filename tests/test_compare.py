@@ -116,7 +116,8 @@ def test_quick_compare_runs_identical_conditions_and_seeds_in_every_row(quick):
 
 def test_quick_compare_firmware_in_the_loop_is_bit_identical_to_the_python_baseline(quick):
     s, _, _ = quick
-    keys = ("success", "fracture", "success_s", "peak_tension_N", "episode_s", "features")
+    keys = ("success", "fracture", "success_s", "peak_tension_N", "episode_s", "features", "rigid_verdict")
     for env, es in s["envs"].items():
         py, fw = es["rows"]["rule-based (Python)"], es["rows"]["rule-based (firmware SIL)"]
-        assert [{k: t[k] for k in keys} for t in py["trials"]] == [{k: t[k] for k in keys} for t in fw["trials"]], env
+        assert [{k: t.get(k) for k in keys} for t in py["trials"]] == [{k: t.get(k) for k in keys}
+                                                                         for t in fw["trials"]], env
