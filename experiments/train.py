@@ -2,7 +2,7 @@
 
     python -m experiments.train --algo {ppo,sac,recurrent_ppo} --env TendonHand/FingerGrasp-v0
         [--timesteps N] [--seed S | --seeds S1 S2 ...] [--n-envs K] [--backend process|ray] [--workers W]
-        [--quick] [--out runs] [--env-kwargs JSON] [--eval-freq N] [--eval-episodes N]
+        [--quick] [--out runs] [--env-kwargs JSON] [--eval-freq N] [--eval-episodes N] [--vec-env subproc|dummy]
     python -m experiments.train --export runs/FingerGrasp-v0/ppo_0 --name ppo-fingergrasp [--which final|best]
 
 Hyperparameters come from ``hyperparams/<algo>.yml`` (RL-Zoo format, keyed by env id; :mod:`experiments._train_config`),
@@ -48,7 +48,8 @@ class TrainSpec:
 
     ``timesteps``/``n_envs`` ``None`` take the YAML's; ``env_kwargs`` is a JSON object (merged over the
     YAML's ``env_kwargs``); ``eval_freq`` in total env steps (``None``: a tenth of the run);
-    ``checkpoint_freq`` likewise (``None``: a quarter of the run).
+    ``checkpoint_freq`` likewise (``None``: a quarter of the run); ``vec_env``: ``subproc`` (one process per
+    env, when ``n_envs`` > 1) or ``dummy`` (all envs in this process: one core, whatever ``n_envs``).
     """
 
     algo: str
@@ -64,6 +65,7 @@ class TrainSpec:
     eval_episodes: int = 10
     checkpoint_freq: Optional[int] = None
     progress_bar: bool = True
+    vec_env: str = "subproc"
 
     def key(self) -> str:
         """A file-name-safe unique key (the backend's error messages name it)."""
@@ -103,14 +105,17 @@ def algo_class(algo: str) -> Any:
     raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
 
 
-def _make_envs(cfg: TrainConfig, n_envs: int, seed: int, monitor_dir: Optional[Path]) -> Any:
+def _make_envs(cfg: TrainConfig, n_envs: int, seed: int, monitor_dir: Optional[Path], vec_env: str = "subproc") -> Any:
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     keywords = () if cfg.env_id.startswith(NO_SUCCESS_PREFIX) else (SUCCESS_KEY,)
-    vec_cls = SubprocVecEnv if n_envs > 1 else DummyVecEnv
+    if vec_env not in ("subproc", "dummy"):
+        raise ValueError(f"vec_env must be 'subproc' or 'dummy', got {vec_env!r}")
+    subproc = n_envs > 1 and vec_env == "subproc"
+    vec_cls = SubprocVecEnv if subproc else DummyVecEnv
     # forkserver: the workers start from a clean interpreter (no copy of this process's torch threads)
-    vec_kwargs = {"start_method": "forkserver"} if n_envs > 1 else None
+    vec_kwargs = {"start_method": "forkserver"} if subproc else None
     return make_vec_env(spawnable_id(cfg.env_id), n_envs=n_envs, seed=seed, env_kwargs=cfg.env_kwargs,
                         monitor_dir=str(monitor_dir) if monitor_dir else None, vec_env_cls=vec_cls,
                         vec_env_kwargs=vec_kwargs, monitor_kwargs={"info_keywords": keywords})
@@ -153,7 +158,7 @@ def train(spec: TrainSpec) -> Dict[str, Any]:
                       n_envs=spec.n_envs, n_timesteps=spec.timesteps, env_kwargs=json.loads(spec.env_kwargs))
     run_dir = spec.run_dir()
     (run_dir / "monitor").mkdir(parents=True, exist_ok=True)
-    env = _make_envs(cfg, cfg.n_envs, spec.seed, run_dir / "monitor")
+    env = _make_envs(cfg, cfg.n_envs, spec.seed, run_dir / "monitor", spec.vec_env)
     eval_env = _make_envs(cfg, 1, spec.seed + EVAL_SEED_OFFSET, None)
     if cfg.normalize:
         env = VecNormalize(env, **cfg.normalize_kwargs)
@@ -242,6 +247,8 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--eval-freq", type=int, default=None, help="env steps between evaluations")
     ap.add_argument("--eval-episodes", type=int, default=None, help="episodes per evaluation (default 10, quick 1)")
     ap.add_argument("--checkpoint-freq", type=int, default=None)
+    ap.add_argument("--vec-env", choices=("subproc", "dummy"), default="subproc",
+                    help="subproc: one process per env (default); dummy: all envs in one process (one core)")
     ap.add_argument("--no-progress-bar", action="store_true")
     ap.add_argument("--export", default=None, help="a run folder to export to policies/models/<--name>")
     ap.add_argument("--name", default=None)
@@ -264,7 +271,7 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     seeds = a.seeds if a.seeds else [a.seed]
     specs = [TrainSpec(algo=a.algo, env_id=a.env, seed=s, timesteps=a.timesteps, n_envs=a.n_envs, quick=a.quick,
                        out=a.out, conf_file=a.conf_file, env_kwargs=a.env_kwargs, eval_freq=a.eval_freq,
-                       eval_episodes=episodes, checkpoint_freq=a.checkpoint_freq,
+                       eval_episodes=episodes, checkpoint_freq=a.checkpoint_freq, vec_env=a.vec_env,
                        progress_bar=not a.no_progress_bar and len(seeds) == 1) for s in seeds]
     if len(specs) == 1 and a.backend == "process":
         summaries = [train(specs[0])]

@@ -6,14 +6,14 @@
 # one finger at 50 Hz, 1-D observation with its own history (env option `history`): small MLP, normalised
 # observations and returns (tensions ~0-45 N and excursions ~0.03 m differ by 3 orders of magnitude)
 TendonHand/FingerGrasp-v0:
-  n_envs: 2
-  n_timesteps: !!float 2e5
+  n_envs: 4
+  n_timesteps: !!float 1.5e5
   policy: MlpPolicy
   normalize: "dict(norm_obs=True, norm_reward=True)"
-  n_steps: 512
+  n_steps: 256
   batch_size: 64
   n_epochs: 10
-  gamma: 0.98
+  gamma: 0.99
   gae_lambda: 0.95
   learning_rate: lin_3e-4
   clip_range: 0.2

@@ -1,16 +1,16 @@
 # RecurrentPPO (sb3-contrib) hyperparameters, RL-Zoo format (keyed by env id); see ppo.yml. The LSTM sees one
 # step at a time: train FingerGrasp with env_kwargs history 0 (the recurrent state replaces the stacked history).
 TendonHand/FingerGrasp-v0:
-  n_envs: 2
-  n_timesteps: !!float 2e5
+  n_envs: 4
+  n_timesteps: !!float 1.5e5
   policy: MlpLstmPolicy
   normalize: "dict(norm_obs=True, norm_reward=True)"
   env_kwargs:
     history: 0
-  n_steps: 512
-  batch_size: 128
+  n_steps: 256
+  batch_size: 256
   n_epochs: 10
-  gamma: 0.98
+  gamma: 0.99
   gae_lambda: 0.95
   learning_rate: lin_3e-4
   clip_range: 0.2

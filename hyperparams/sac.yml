@@ -1,14 +1,14 @@
 # SAC hyperparameters, RL-Zoo format (keyed by env id); see ppo.yml.
 TendonHand/FingerGrasp-v0:
   n_envs: 1
-  n_timesteps: !!float 2e5
+  n_timesteps: !!float 1.5e5
   policy: MlpPolicy
   normalize: "dict(norm_obs=True, norm_reward=False)"
   learning_rate: !!float 3e-4
   buffer_size: 200000
   learning_starts: 1000
   batch_size: 256
-  gamma: 0.98
+  gamma: 0.99
   tau: 0.01
   train_freq: 4
   gradient_steps: 2
