@@ -24,9 +24,9 @@ from hand_urdf.params import DEFAULT_HAND, HandParams
 
 from .actuator import SeaCalibration
 from .core import TICK_HZ, check_control_hz
-from .finger_bench import THUMB, FingerBenchEnv
+from .finger_bench import FingerBenchEnv
 from .grasp_forces import break_force
-from .objects import MATERIALS, CylinderObject, cylinder_centre, material, thumb_cylinder_centre
+from .objects import CylinderObject, cylinder_centre, material, thumb_cylinder_centre
 from .options import check_flag, check_name
 
 STIFFNESSES = ("rigid", "soft12", "soft6", "soft3")  # the bench's materials (Table III)
@@ -64,6 +64,7 @@ class RewardWeights:
 
 
 def _check_real(name: str, value: object, lo: float = 0.0, strict: bool = True) -> float:
+    """A real, finite option above ``lo`` (``strict``) or at least ``lo``: TypeError / ValueError naming it."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {value!r}")
     v = float(value)
@@ -133,7 +134,8 @@ class FingerGraspEnv(FingerBenchEnv):
 
     **Termination**: success (the true tension stays inside the band for ``hold_seconds`` without a break,
     ``info["success_time"]`` the time it completed) or fracture. **Truncation**: at ``max_seconds``, or on a
-    simulator failure (``info["truncation_reason"]``, as FingerBench).
+    simulator failure (``info["truncation_reason"]``, as FingerBench). A step after a terminated or
+    failure-truncated step raises ``RuntimeError`` until ``reset`` (an episode that ended does not go on).
 
     **info** (every step and at reset): ``is_success``, ``fracture``, ``success_time`` (s or None),
     ``time`` (s), ``tick``, ``peak_tension`` (true, N), ``tension_true`` (N, last tick), ``in_band``,
@@ -243,19 +245,23 @@ class FingerGraspEnv(FingerBenchEnv):
 
     # ------------------------------------------------------------------ scene
     def _draw_episode(self, rng: np.random.Generator) -> None:
-        """The episode's material, fragility and placement (before the plant: fixed draw order)."""
-        self.stiffness = (self.stiffness_option if self.stiffness_option is not None
-                          else STIFFNESSES[int(rng.integers(len(STIFFNESSES)))])
-        self.material = material(self.stiffness)
-        self.fragile = self.fragile_option if self.fragile_option is not None else bool(rng.random() < FRAGILE_PROBABILITY)
+        """The episode's material, fragility, break fraction and placement, drawn before the plant. Every value
+        is drawn whatever the options fix, so fixing one option leaves the others' draws of a seed unchanged
+        (the same seed gives the same unit and placement for every material)."""
+        i_stiffness = int(rng.integers(len(STIFFNESSES)))
+        fragile = bool(rng.random() < FRAGILE_PROBABILITY)
         u_break = float(rng.uniform(*BREAK_FRACTION))
+        u_place = float(rng.random())
+        self.stiffness = self.stiffness_option if self.stiffness_option is not None else STIFFNESSES[i_stiffness]
+        self.material = material(self.stiffness)
+        self.fragile = self.fragile_option if self.fragile_option is not None else fragile
         if self.is_thumb:
             self.placement = 1.0
-            self.thumb_offset = float(rng.uniform(-THUMB_JITTER, THUMB_JITTER))
+            self.thumb_offset = THUMB_JITTER * (2.0 * u_place - 1.0)
             if self.thumb_offset_override is not None:  # envs.grasp_forces measures at fixed offsets
                 self.thumb_offset = float(self.thumb_offset_override)
         else:
-            self.placement = self.placement_option if self.placement_option is not None else float(rng.random())
+            self.placement = self.placement_option if self.placement_option is not None else u_place
             self.thumb_offset = 0.0
         self.break_force = (break_force(self.finger_name, self.stiffness, self.placement, self.band[1], u_break)
                             if self.fragile else None)

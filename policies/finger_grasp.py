@@ -13,7 +13,7 @@ instability. This module imports neither ``envs`` nor pybullet.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable, Optional, Sequence, Tuple
+from typing import Any, Callable, Optional, Tuple
 
 import numpy as np
 

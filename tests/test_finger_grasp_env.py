@@ -91,6 +91,25 @@ def test_baseline_succeeds_on_rigid_object(digit, baselines):
     env.close()
 
 
+@pytest.mark.parametrize("digit", DIGITS)
+def test_random_placements_are_real_grasps(digit):
+    """A drawn contact position is a grasp: the finger touches the softest cylinder and loads it to 40 N."""
+    env = FingerGraspEnv(finger=digit, control_hz=100, stiffness="soft3", fragile=False, band=(38.0, 39.0),
+                         hold_seconds=1.0, max_seconds=3.0)
+    env.reset(seed=21)
+    touched_at = None
+    for _ in range(300):
+        _, _, term, trunc, info = env.step(np.ones(1, np.float32))
+        if touched_at is None and info["contact_force"] > 0.0:
+            touched_at = info["tension_true"]
+        if info["tension_true"] >= 40.0 or term or trunc:
+            break
+    assert 0.0 < env.placement < 1.0 or digit == "thumb"
+    assert touched_at is not None and touched_at < DEFAULT_BAND[0]  # contact before the band
+    assert info["tension_true"] >= 40.0 and info["contact_force"] > 0.0 and not trunc
+    env.close()
+
+
 def test_firmware_in_the_loop_matches_python():
     from firmware_port.fsm import FirmwareFingerStateMachine, extension_is_current
 
@@ -105,6 +124,7 @@ def test_firmware_in_the_loop_matches_python():
             self.inner.reset(calibration)
 
         def __call__(self, reading):
+            assert isinstance(reading, FingerTickReading) and reading.action.shape == (1,)
             d = self.inner(reading)
             self.duties.append(d)
             return d
