@@ -141,26 +141,47 @@ def _flatten(d: Any, prefix: str = "") -> Dict[str, Any]:
     return out
 
 
+def _mae(e: Dict[str, Any], joint: str) -> str:
+    a, b = e.get(f"{joint}_mae_rule_based"), e.get(f"{joint}_mae_learned")
+    return "n/a" if a is None and b is None else f"{_fmt(a)} / {_fmt(b)}"
+
+
+def _pct(v: Any) -> str:
+    return "n/a" if v is None else f"{v:.0%}"
+
+
 def estimator_lines(evaluation: Optional[Dict[str, Any]], path: Path = ESTIMATOR_EVALUATION) -> List[str]:
-    """The estimator section of the report: the per-condition comparison as written by
-    ``experiments.learned_estimator`` (its ``conditions`` mapping, condition -> {metric: value}), else
-    every leaf of the file."""
-    lines = ["## Learned estimator vs rule-based (per condition)", ""]
+    """The estimator section of the report, from ``experiments.learned_estimator``'s evaluation (its
+    ``families`` verdicts and its ``folds``, one per held-out condition: mean abs errors [deg] of the
+    rule-based (eqs. (10)-(11)) and the learned estimator on the same held-out episodes, and their
+    stiffness-class accuracies); a file of another shape is listed leaf by leaf."""
+    rel = path.relative_to(path.parents[3]) if len(path.parents) > 3 else path
+    lines = ["## Learned estimator vs rule-based (per held-out condition)", ""]
     if evaluation is None:
-        return lines + [f"not shipped: no `{path.relative_to(path.parents[3])}` in this checkout", ""]
-    lines.append(f"From `{path.relative_to(path.parents[3])}` (helper E's leave-one-condition-out evaluation, "
-                 "read as committed).")
-    lines.append("")
-    conds = evaluation.get("conditions") if isinstance(evaluation, dict) else None
-    if isinstance(conds, dict) and conds and all(isinstance(v, dict) for v in conds.values()):
-        flat = {c: _flatten(v) for c, v in conds.items()}
-        cols = sorted({k for f in flat.values() for k in f})
-        lines += ["| condition | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
-        lines += [f"| {c} | " + " | ".join(_fmt(f.get(k)) for k in cols) + " |" for c, f in flat.items()]
-    else:
+        return lines + [f"not shipped: no `{rel}` in this checkout", ""]
+    lines += [f"Read from the committed `{rel}` (helper E's leave-one-condition-out evaluation; mean abs "
+              "error [deg] at the first distal contact, rule-based / learned, on the same held-out episodes).", ""]
+    fams, folds = evaluation.get("families"), evaluation.get("folds")
+    if not isinstance(fams, dict) or not isinstance(folds, list):
         lines += ["| key | value |", "|---|---|"]
-        lines += [f"| {k} | {_fmt(v)} |" for k, v in _flatten(evaluation).items()]
-    return lines + [""]
+        return lines + [f"| {k} | {_fmt(v)} |" for k, v in _flatten(evaluation).items()] + [""]
+    lines += ["| held-out family | soft PIP | soft MCP | rigid PIP | rigid MCP | soft PIP reduction | "
+              "rigid not worse | target met |", "|---|---|---|---|---|---|---|---|"]
+    for f, fe in fams.items():
+        v = fe.get("verdict", {})
+        soft, rigid = v.get("soft", {}), v.get("rigid", {})
+        lines.append(f"| {f} | {_mae(soft, 'pip')} | {_mae(soft, 'mcp')} | {_mae(rigid, 'pip')} | "
+                     f"{_mae(rigid, 'mcp')} | {_pct(v.get('soft_pip_reduction'))} | {v.get('rigid_not_worse')} | "
+                     f"{v.get('meets_target')} |")
+    lines += ["", "| family | held out | n test | PIP | MCP | rigid/soft accuracy | learned 4-class accuracy |",
+              "|---|---|---|---|---|---|---|"]
+    for fold in folds:
+        o = fold.get("overall", {})
+        acc = f"{_pct(o.get('rigid_vs_soft_accuracy_rule_based'))} / {_pct(o.get('rigid_vs_soft_accuracy_learned'))}"
+        lines.append(f"| {fold.get('family')} | {fold.get('held_out')} | {fold.get('n_test')} | {_mae(o, 'pip')} | "
+                     f"{_mae(o, 'mcp')} | {acc} | {_pct(o.get('class_accuracy_learned'))} |")
+    return lines + ["", "(Cells: rule-based / learned. A held-out stiffness has no learned class accuracy: the "
+                        "model never saw the class.)", ""]
 
 
 def bootstrap_note() -> str:

@@ -121,3 +121,21 @@ def test_quick_compare_firmware_in_the_loop_is_bit_identical_to_the_python_basel
         py, fw = es["rows"]["rule-based (Python)"], es["rows"]["rule-based (firmware SIL)"]
         assert [{k: t.get(k) for k in keys} for t in py["trials"]] == [{k: t.get(k) for k in keys}
                                                                          for t in fw["trials"]], env
+
+
+def test_estimator_section_lists_every_held_out_condition_rule_based_beside_learned(tmp_path):
+    from experiments._compare_report import estimator_lines
+    soft = {"pip_mae_rule_based": 7.6, "pip_mae_learned": 4.2, "mcp_mae_rule_based": 3.0, "mcp_mae_learned": 2.5}
+    rigid = {"pip_mae_rule_based": 2.0, "pip_mae_learned": 1.9, "mcp_mae_rule_based": 1.5, "mcp_mae_learned": 1.4}
+    ev = {"families": {"stiffness": {"verdict": {"soft": soft, "rigid": rigid, "soft_pip_reduction": 1 - 4.2 / 7.6,
+                                                 "rigid_not_worse": True, "meets_target": True}}},
+          "folds": [{"family": "stiffness", "held_out": h, "n_test": 10,
+                     "overall": {**soft, "rigid_vs_soft_accuracy_rule_based": 0.8,
+                                 "rigid_vs_soft_accuracy_learned": None, "class_accuracy_learned": None}}
+                    for h in ("rigid", "soft12", "soft6", "soft3")]}
+    lines = estimator_lines(ev, tmp_path / "a" / "b" / "c" / "evaluation.json")
+    text = "\n".join(lines)
+    assert "| stiffness | 7.6 / 4.2 | 3 / 2.5 | 2 / 1.9 | 1.5 / 1.4 | 45% | True | True |" in text
+    for h in ("rigid", "soft12", "soft6", "soft3"):
+        assert f"| stiffness | {h} | 10 | 7.6 / 4.2 | 3 / 2.5 | 80% / n/a | n/a |" in text
+    assert "not shipped" in "\n".join(estimator_lines(None, tmp_path / "a" / "b" / "c" / "evaluation.json"))
