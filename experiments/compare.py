@@ -44,12 +44,15 @@ RULE_ROWS = {"rule_python": "rule-based (Python)", "rule_firmware": "rule-based 
 CONDITION_SEED = 11  # the FingerGrasp placements' generator: default_rng((CONDITION_SEED, BASE))
 # The full run, sized for <= ~15 min on 2 workers (module docstring of the report; README of the issue):
 # FingerGrasp: 4 stiffnesses x 2 fragilities x 4 placements; HandGrasp: two geometries x two stiffnesses of
-# the blind-grasp set and a fragile paper cup, 3 seeds each (leave-one-out recognition needs >= 2 other grasps
-# of an object); BlindGrasp: the 50 mm cylinder rigid and soft, the 65 mm sphere, 3 seeds each.
+# the blind-grasp set and the fragile ketchup bottle (15 N per-contact damage threshold; the paper cup, tried
+# first, is never grasped by the baseline: 0/3, no READY in 12 s), 3 seeds each (leave-one-out recognition
+# needs >= 2 other grasps of an object); BlindGrasp: the 50 mm cylinder rigid and soft3, the rigid 65 mm
+# sphere, 3 seeds each. Measured (09:14-09:27 UTC, load average 6-10 on the 2 cores, learned rows not yet
+# shipped): 13.1 min; simulated time per worker-second 0.5-0.8 (hand envs), 1.2-3.2 (FingerGrasp).
 FULL: Dict[str, Dict[str, Any]] = {
     "finger": {"trials": 32},
     "hand": {"objects": ("cylinder_d50_rigid", "cylinder_d50_soft3", "sphere_d65_rigid", "sphere_d65_soft6",
-                         "paper_cup"), "trials": 3},
+                         "ketchup_bottle"), "trials": 3},
     "blind": {"objects": ("cylinder_d50_rigid", "cylinder_d50_soft3", "sphere_d65_rigid"), "trials": 3},
 }
 QUICK: Dict[str, Dict[str, Any]] = {
@@ -203,7 +206,9 @@ def main(argv: Optional[Sequence[str]] = None) -> Dict[str, Any]:
                 trials = [by_key[s.key()] for s in row["specs"]]
                 recognises = row["policy"] in RULE_ROWS
                 out.update(n=len(trials), metrics=row_metrics(trials, recognises), trials=trials,
-                           conditions=[[t["object"], t["seed"]] for t in trials])
+                           conditions=[[t["object"], t["seed"]] for t in trials],
+                           simulated_s=sum(t["episode_s"] for t in trials),
+                           worker_wall_s=sum(t["wall_s"] for t in trials))
             env_rows[name] = out
         es = {"env_id": ENVS[env], "conditions": [[c["object"], c["seed"]] for c in p["conds"]], "rows": env_rows}
         summary["envs"][env] = es
@@ -218,7 +223,12 @@ def main(argv: Optional[Sequence[str]] = None) -> Dict[str, Any]:
     summary["estimator"] = evaluation
     lines += estimator_lines(evaluation)
     summary["wall_s"] = time.time() - t0
-    lines.append(f"Wall time {summary['wall_s'] / 60:.1f} min on {a.workers} worker(s), backend {a.backend}.")
+    sim = sum(r.get("simulated_s", 0.0) for es in summary["envs"].values() for r in es["rows"].values())
+    work = sum(r.get("worker_wall_s", 0.0) for es in summary["envs"].values() for r in es["rows"].values())
+    summary["simulated_s"], summary["worker_wall_s"] = sim, work
+    lines.append(f"Wall time {summary['wall_s'] / 60:.1f} min on {a.workers} worker(s), backend {a.backend}: "
+                 f"{sim:.0f} s simulated in {work:.0f} worker-seconds ({sim / max(work, 1e-9):.2f} simulated s per "
+                 f"worker-second).")
     (d / "report.md").write_text("\n".join(lines) + "\n")
     write_summary(d, summary)
     print("\n".join(lines))
