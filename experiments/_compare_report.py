@@ -96,17 +96,22 @@ def bar_plot(env: str, env_summary: Dict[str, Any], path: Path) -> Path:
         for i, (_, row) in enumerate(rows):
             m = row.get("metrics", {}).get(key) if row["status"] == "ok" else None
             if m is None or m["mean"] is None:
-                ax.text(i, 0.0, "n/a", ha="center", va="bottom", fontsize=8, color="0.4")
+                label = "n/a" if row["status"] == "ok" else row["status"].split(":")[0]
+                ax.text(i, 0.0, label, ha="center", va="bottom", fontsize=7, color="0.4", rotation=90)
                 continue
             scale = 100.0 if unit == "rate" else 1.0
             mean, (lo, hi) = m["mean"] * scale, (c * scale for c in m["ci"])
             ax.bar(i, mean, color=f"C{i}", width=0.7)
             ax.errorbar(i, mean, yerr=[[mean - lo], [hi - mean]], color="k", capsize=4, lw=1)
+            ax.text(i, hi, f" {mean:.3g}", ha="center", va="bottom", fontsize=7)  # a 0 % bar is visible too
         ax.set_title(title + (" [%]" if unit == "rate" else ""), fontsize=9)
         ax.set_xticks(range(len(names)))
         ax.set_xticklabels(names, rotation=35, ha="right", fontsize=7)
         if unit == "rate":
-            ax.set_ylim(0, 105)
+            ax.set_ylim(0, 115)  # room for the value above a 100 % whisker
+        else:
+            ax.set_ylim(bottom=0)
+            ax.margins(y=0.15)
     fig.suptitle(f"{ENV_TITLES[env]}: mean and bootstrap 95 % interval ({RESAMPLES} resamples)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
