@@ -86,13 +86,22 @@ class FingerGraspEnv(FingerBenchEnv):
     plus the bench's +-1 mm jitter with ``randomise``; the thumb has only its distal placement
     (:func:`~envs.objects.thumb_cylinder_centre`) shifted by up to +-2 mm along its pad.
 
+    **Goal and band.** The true tendon tension must stay inside ``band`` (default 12-18 N) for
+    ``hold_seconds`` (0.5 s) in a row. The band's centre, 15 N, is well below Table III's 40 N test load; its
+    lower edge is well above the contact tension (3-4 N measured at touch on every channel) and the 2.5 N
+    holding preload, so it is reached only by loading into the object; its upper edge stays below where
+    the paper's soft halt would judge the object (the distal contact's tension + ``rigid_eval_tension``
+    20 N ~ 23 N), so the rule-based machine stops at its target on rigid and soft objects alike. At full
+    duty the tension rises ~46 N/s while loading (rigid, adaptive: 3.2 -> 40 N in 0.79 s), ~1 N per
+    20 ms step: the 6 N band leaves a 50 Hz policy room to stop inside it.
+
     **Fragility.** A fragile object fractures (latched, terminal) once its largest contact normal force
     passes ``break_force``: the larger of the proximal-phalanx and the distal (phalanx + pad) normal force
     sums (one patch each, so PyBullet's split of a rigid patch into manifold points does not matter).
     ``break_force`` is drawn per episode so that the task is feasible and 40 N is not:
     ``F_break = F_hold + u (F_40 - F_hold)``, ``u ~ U(BREAK_FRACTION)``, where ``F_hold`` is the largest
     contact force measured up to the band's upper edge and ``F_40`` the smallest at Table III's 40 N of
-    tension, for this channel, material and placement (:mod:`envs.grasp_forces`: full-duty loadings of three
+    tension, for this channel, material and placement (:mod:`envs.grasp_forces`: full-duty loadings of eight
     randomised units per entry; the patch force is ~0.15-0.25 N per N of tension, set by the contact's
     lever, so with the default band F_hold ~ 2.5-4.5 N and F_40 ~ 6-11 N).
 
@@ -152,6 +161,13 @@ class FingerGraspEnv(FingerBenchEnv):
     ``hold_seconds`` (> 0, default 0.5), ``max_seconds`` (> hold_seconds, default 4.0), ``reward``
     (:class:`RewardWeights`). Invalid options raise at construction (``TypeError`` / ``ValueError``
     naming the parameter); ``reset`` takes no options.
+
+    **Measured** (40 seeds per channel, random material, fragility and placement, 2-core machine under
+    load): the rule-based baseline (:class:`policies.finger_grasp.RuleBasedFingerGrasp`) succeeds in 40/40
+    on every channel with no fracture, in 1.06 s (fingers, 1.00-1.10 s) and 0.83 s (thumb); its peak
+    contact force stays >= 1.7 N below the break force. A uniform random duty never succeeds (0/40, no
+    fracture, mean peak tension 3.5 N); full duty never succeeds and breaks every fragile object. Speed:
+    ~560 env steps/s per core at 50 Hz with a held action, ~300 with the Python state machine per tick.
 
     **Version history**: v0 (issue 11): initial release.
     """

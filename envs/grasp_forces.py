@@ -3,8 +3,8 @@ break force drawn from it (``TendonHand/FingerGrasp-v0``, issue 11).
 
 **What is measured** (:func:`measure`, ``python -m envs.grasp_forces`` rewrites :data:`TABLE_FILE`): for every
 channel (index, middle, ring, little, thumb IP), material (rigid, soft12, soft6, soft3) and contact position
-(placement 0, 0.25, 0.5, 0.75, 1 for a finger; the thumb's offset -2, 0, +2 mm along its pad), three
-randomised units (seeds 0-2) are loaded at full duty, each tick, from rest to 40 N of true tension (Table
+(placement 0, 0.25, 0.5, 0.75, 1 for a finger; the thumb's offset -2, 0, +2 mm along its pad), eight
+randomised units (:data:`SEEDS`) are loaded at full duty, each tick, from rest to 40 N of true tension (Table
 III's load). Per tick the largest contact patch's normal force ``F`` (the larger of the proximal-phalanx and
 the distal phalanx + pad normal-force sums, what :class:`~envs.finger_grasp.FingerGraspEnv` judges fracture
 on) is recorded with the tension ``T``; the table holds, at each tension of :data:`TENSIONS`, the running
@@ -42,6 +42,9 @@ THUMB_OFFSETS = (-1.0, 0.0, 1.0)  # x the env's THUMB_JITTER (2 mm)
 STIFFNESSES = ("rigid", "soft12", "soft6", "soft3")
 DIGITS = ("index", "middle", "ring", "little", "thumb")
 PAPER_LOAD = 40.0  # N
+# randomised units per entry: with 3 the baseline's closest approach to a drawn break force was 0.36 N over
+# 30 rigid adaptive episodes (the rigid adaptive touch varies most between units: which phalanx lands first)
+SEEDS = tuple(range(8))
 
 
 @lru_cache(maxsize=1)
@@ -101,8 +104,8 @@ def load_to_40(finger: str, stiffness: str, placement: float, offset: float, see
     return np.asarray(tension), np.asarray(force)
 
 
-def measure(seeds: Sequence[int] = (0, 1, 2)) -> Dict[str, List[dict]]:
-    """The table (module doc): ~2 min on one core."""
+def measure(seeds: Sequence[int] = SEEDS) -> Dict[str, List[dict]]:
+    """The table (module doc): ~5 min on one core."""
     from .finger_grasp import THUMB_JITTER
 
     table: Dict[str, List[dict]] = {}
@@ -125,6 +128,6 @@ def measure(seeds: Sequence[int] = (0, 1, 2)) -> Dict[str, List[dict]]:
 
 
 if __name__ == "__main__":
-    TABLE_FILE.write_text(json.dumps({"tensions": list(TENSIONS), "seeds": [0, 1, 2], "table": measure()},
+    TABLE_FILE.write_text(json.dumps({"tensions": list(TENSIONS), "seeds": list(SEEDS), "table": measure()},
                                      indent=0) + "\n")
     print(f"wrote {TABLE_FILE}")

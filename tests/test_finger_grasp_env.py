@@ -12,7 +12,7 @@ import pytest
 
 import envs  # noqa: F401  (registers the ids)
 from envs.finger_grasp import DEFAULT_BAND, STIFFNESSES, FingerGraspEnv, FingerTickReading, RewardWeights
-from envs.grasp_forces import force_bounds
+from envs.grasp_forces import TENSIONS, force_bounds, load_table, load_to_40
 from policies.finger_grasp import RuleBasedFingerGrasp
 from policies.state_machine import State
 
@@ -140,6 +140,16 @@ def test_firmware_in_the_loop_matches_python():
     py, fw = results
     assert len(py[0]) > 500 and py[0] == fw[0]  # duty for duty, every tick
     assert py[1:] == fw[1:]
+
+
+def test_force_table_is_the_physics():
+    """The committed contact-force table holds what a full-duty loading gives (a unit it was measured on)."""
+    t, f = load_to_40("middle", "soft6", 0.5, 0.0, seed=3)
+    peak = np.maximum.accumulate(f)
+    row = next(r for r in load_table()["middle/soft6"] if r["placement"] == 0.5)
+    for x, lo, hi in zip(TENSIONS, row["min"], row["max"]):
+        assert lo - 1e-3 <= peak[np.flatnonzero(t >= x)[0]] <= hi + 1e-3, x
+    assert row["max"][TENSIONS.index(18.0)] < row["min"][-1]  # feasible: the band's force is below 40 N's
 
 
 @pytest.mark.parametrize("stiffness,placement", [("rigid", 0.0), ("soft3", 1.0)])
