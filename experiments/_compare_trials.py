@@ -43,6 +43,7 @@ rigid_verdict       FingerGrasp rule-based only: the rigidity evaluation's verdi
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import asdict, dataclass
 from typing import Any, Callable, Dict, Optional, Tuple
@@ -98,7 +99,9 @@ def _random_act(space, seed: int) -> Callable[[Any], np.ndarray]:
     return lambda obs: rng.uniform(lo, hi).astype(np.float32)
 
 
+@functools.lru_cache(maxsize=None)
 def _learned(name: str):
+    """The loaded policy, once per worker process (its trials reuse it; ``reset()`` starts each episode)."""
     import torch
     torch.set_num_threads(1)  # the policy's forward pass: one thread per worker on a shared machine
     from policies.learned import load
