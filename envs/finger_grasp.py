@@ -25,7 +25,7 @@ from hand_urdf.params import DEFAULT_HAND, HandParams
 from .actuator import SeaCalibration
 from .core import TICK_HZ, check_control_hz
 from .finger_bench import FingerBenchEnv
-from .grasp_forces import break_force
+from .grasp_forces import break_force, check_hold_tension
 from .objects import CylinderObject, cylinder_centre, material, thumb_cylinder_centre
 from .options import check_flag, check_name
 
@@ -91,7 +91,10 @@ class FingerGraspEnv(FingerBenchEnv):
     lower edge is well above the contact tension (3-4 N measured at touch on every channel) and the 2.5 N
     holding preload, so it is reached only by loading into the object; its upper edge stays below where
     the paper's soft halt would judge the object (the distal contact's tension + ``rigid_eval_tension``
-    20 N ~ 23 N), so the rule-based machine stops at its target on rigid and soft objects alike. At full
+    20 N ~ 23 N), so the rule-based machine stops at its target on rigid and soft objects alike (its
+    rigidity verdict is still unknown then: ``Estimates.rigid == -1`` in 40/40 middle-finger episodes). A band
+    reaching the soft halt is not offered: above ~22 N no break force is both held in the band and passed at
+    40 N on every unit (:func:`~envs.grasp_forces.check_hold_tension`, ``ValueError`` at construction). At full
     duty the tension rises ~46 N/s while loading (rigid, adaptive: 3.2 -> 40 N in 0.79 s), ~1 N per
     20 ms step: the 6 N band leaves a 50 Hz policy room to stop inside it.
 
@@ -219,6 +222,7 @@ class FingerGraspEnv(FingerBenchEnv):
         if not lo < hi < PAPER_LOAD:
             raise ValueError(f"band must satisfy 0 < lo < hi < {PAPER_LOAD} N (40 N must break a fragile "
                              f"object), got {band!r}")
+        check_hold_tension(self.finger_name, hi)  # a fragile object must be holdable in the band and 40 N break it
         self.band = (lo, hi)
         self.hold_seconds = _check_real("hold_seconds", hold_seconds)
         self.max_seconds = _check_real("max_seconds", max_seconds)

@@ -83,6 +83,22 @@ def break_force(finger: str, stiffness: str, placement: float, hold_tension: flo
     return f_hold + u * (f_40 - f_hold)
 
 
+def check_hold_tension(finger: str, hold_tension: float) -> None:
+    """``ValueError`` unless a break force exists for every material and placement of ``finger`` with the band's
+    upper edge at ``hold_tension`` [N] (the largest force up to it below the smallest at 40 N). Measured limit:
+    ~22 N (the rigid cylinder at the adaptive placement: the weakest unit's 40 N force, 9.5 N, is below the
+    strongest unit's force at 24 N)."""
+    for key, rows in load_table().items():
+        if key.split("/")[0] != finger:
+            continue
+        for r in rows:
+            f_hold, f_40 = float(np.interp(hold_tension, TENSIONS, r["max"])), r["min"][-1]
+            if not f_40 > f_hold:
+                raise ValueError(f"band's upper edge {hold_tension} N is too high for a fragile object that 40 N "
+                                 f"breaks: {key} at placement {r['placement']} reaches {f_hold:.2f} N of contact "
+                                 f"force there, {f_40:.2f} N at 40 N")
+
+
 def load_to_40(finger: str, stiffness: str, placement: float, offset: float, seed: int) -> Tuple[np.ndarray, np.ndarray]:
     """Full duty from rest to 40 N true tension: per-tick (tension [N], largest patch force [N]) arrays."""
     from .finger_grasp import FingerGraspEnv  # the env uses this module's lookup: import it only to measure

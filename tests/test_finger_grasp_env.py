@@ -201,6 +201,7 @@ def test_options_accepted_and_rejected():
            (dict(routing_friction=1.0), ValueError), (dict(backend="cuda"), ValueError),
            (dict(render_mode="human"), ValueError), (dict(band=(18.0, 12.0)), ValueError),
            (dict(band=(10.0, 45.0)), ValueError), (dict(band=12.0), TypeError), (dict(band=(0.0, 5.0)), ValueError),
+           (dict(band=(20.0, 28.0)), ValueError),
            (dict(hold_seconds=0.0), ValueError), (dict(max_seconds=0.4), ValueError),
            (dict(hand="default"), TypeError), (dict(reward={"time": 1.0}), TypeError),
            (dict(device_controller=3), TypeError)]
