@@ -8,9 +8,11 @@ with its percentile-bootstrap 95 % interval (:func:`experiments._compare_stats.e
 * ``fracture``: share of trials that broke the object;
 * ``recognition``: hand envs: share of the row's grasps recognised (geometry and stiffness) by
   leave-one-out over the row's own grasps (:mod:`experiments._compare_recognition`); FingerGrasp: share of
-  trials whose rigidity evaluation (the state machine's rigid/soft verdict, Section III-C, eq. (13)'s local
-  slope against S_rigid) names the material right (rigid vs soft); ``None`` (n/a) for a policy that gives
-  no estimates (random, learned);
+  trials whose rigidity evaluation (the state machine's rigid/soft verdict, Section III-C: the local slope
+  against S_rigid within ``rigid_eval_tension`` of the distal contact) names the material right (rigid vs
+  soft), ``None`` when no trial reached a verdict (the loading stops at the band's 15 N target first:
+  measured: no verdict in the first 8 conditions; the counts are kept as ``rigidity_verdicts``); ``None`` (n/a) for a
+  policy that gives no estimates (random, learned);
 * ``success_s``: time to success [s], over the successful trials only (``None`` without one);
 * ``peak_tension_N``: the episode's peak tendon tension [N] over all trials (FingerGrasp: true; hand
   envs: the calibrated sensor's, 1 kHz).
@@ -55,7 +57,15 @@ def row_metrics(trials: Sequence[Dict[str, Any]], recognises: bool) -> Dict[str,
         "peak_tension_N": estimate([t["peak_tension_N"] for t in trials]),
     }
     if recognises and trials and "rigid_verdict" in trials[0]:  # FingerGrasp: the rigidity evaluation
-        out["recognition"] = estimate([float(v) for v in rigidity_correct(trials)])
+        v = [t["rigid_verdict"] for t in trials]
+        out["rigidity_verdicts"] = {"rigid": v.count(1), "soft": v.count(0), "none": v.count(-1)}
+        out["rigidity_accuracy"] = estimate([float(c) for c in rigidity_correct(trials)])
+        # a verdict needs the loading to go on rigid_eval_tension (20 N) past the distal contact or a rigid
+        # slope to show before; a holding target below that ends the loading first: then nothing to score
+        out["recognition"] = out["rigidity_accuracy"] if v.count(-1) < len(v) else None
+        if out["recognition"] is None:
+            out["recognition_note"] = (f"no rigid/soft verdict in {len(v)}/{len(v)} trials: the loading stops at "
+                                       "the band's target before the rigidity evaluation ends")
         return out
     loo = leave_one_out(trials) if recognises else None
     out["recognition"] = estimate([float(v) for v in loo["object"]]) if loo else None
@@ -83,7 +93,9 @@ def table_lines(env_summary: Dict[str, Any]) -> List[str]:
             continue
         m = row["metrics"]
         lines.append(f"| {name} | {row['n']} | " + " | ".join(_cell(m.get(k), u) for k, _, u in METRICS) + " |")
-    return lines
+    notes = [f"- {name}: {row['metrics']['recognition_note']}" for name, row in env_summary["rows"].items()
+             if row["status"] == "ok" and row["metrics"].get("recognition_note")]
+    return lines + ([""] + notes if notes else [])
 
 
 def bar_plot(env: str, env_summary: Dict[str, Any], path: Path) -> Path:

@@ -63,7 +63,8 @@ QUICK: Dict[str, Dict[str, Any]] = {
 QUICK_CAP_S = {"finger": 1.0, "hand": 1.5, "blind": 1.5}  # s of simulated time per quick episode
 RECOGNITION_NOTE = {
     "finger": "Recognition here: the rigidity evaluation's rigid/soft verdict against the material (no verdict "
-              "counts as wrong); time to success ends with the 0.5 s hold in the band; peak tension is the true one.",
+              "counts as wrong; n/a when no trial reached one). Time to success ends with the 0.5 s hold in the "
+              "band; peak tension is the true one.",
     "hand": "Recognition: geometry and stiffness both right, two-stage k-NN (k = 3) fitted on the row's other "
             "grasps (leave-one-out); a grasp without a feature counts as wrong. Time to success ends with the "
             "2 s hold; peak tension is the calibrated 1 kHz sensor's, any channel.",
