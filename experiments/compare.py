@@ -103,7 +103,8 @@ def finger_conditions(n: int, base: int) -> List[Dict[str, Any]]:
     rng = np.random.default_rng((CONDITION_SEED, int(base)))
     out = []
     for i in range(n):
-        s, fragile, p = STIFFNESSES[i % len(STIFFNESSES)], bool((i // len(STIFFNESSES)) % 2), round(float(rng.uniform()), 3)
+        s, fragile = STIFFNESSES[i % len(STIFFNESSES)], bool((i // len(STIFFNESSES)) % 2)
+        p = round(float(rng.uniform()), 3)
         out.append({"object": f"{s}-{'fragile' if fragile else 'sturdy'}-p{p:.3f}", "seed": base + i,
                     "stiffness": s, "fragile": fragile, "placement": p})
     return out
