@@ -195,7 +195,9 @@ def estimator_lines(evaluation: Optional[Dict[str, Any]], path: Path = ESTIMATOR
     for fold in folds:
         o = fold.get("overall", {})
         acc = f"{_pct(o.get('rigid_vs_soft_accuracy_rule_based'))} / {_pct(o.get('rigid_vs_soft_accuracy_learned'))}"
-        lines.append(f"| {fold.get('family')} | {fold.get('held_out')} | {fold.get('n_test')} | {_mae(o, 'pip')} | "
+        held = fold.get("held_out")
+        held = ", ".join(str(h) for h in held) if isinstance(held, (list, tuple)) else held
+        lines.append(f"| {fold.get('family')} | {held} | {fold.get('n_test')} | {_mae(o, 'pip')} | "
                      f"{_mae(o, 'mcp')} | {acc} | {_pct(o.get('class_accuracy_learned'))} |")
     return lines + ["", "(Cells: rule-based / learned. A held-out stiffness has no learned class accuracy: the "
                         "model never saw the class.)", ""]
