@@ -97,7 +97,8 @@ def fit(x: np.ndarray, y: np.ndarray, c: np.ndarray, seed: int = 0, meta: Option
         reg = MLPRegressor(hidden_layer_sizes=(HIDDEN,), activation="tanh", alpha=ALPHA, solver="lbfgs",
                            max_iter=MAX_ITER, random_state=seed).fit(z[ok], (res[ok] - ym) / ys)
         clf = LogisticRegression(C=1.0, max_iter=2000).fit(z, c)
-    return le.from_sklearn(scaler, z_range, reg, clf, ym, ys, meta)
+    gate = (x[:, le.GRASP_COLS].max(axis=0) > 0).astype(float)  # the grasp types this training set holds
+    return le.from_sklearn(scaler, z_range, reg, clf, ym, ys, gate, meta)
 
 
 def fold_plan(records: Sequence[Dict[str, Any]], unit_groups: int = UNIT_GROUPS) -> List[Dict[str, Any]]:
@@ -225,14 +226,15 @@ def evaluate(records: Sequence[Dict[str, Any]], seed: int = 0) -> Dict[str, Any]
                           "n_test": int(te.size), "overall": summarise(rows, class_seen),
                           "cells": cells(rows, class_seen)})
         by_family.setdefault(fold["family"], []).extend(rows)
-    families = {f: {"verdict": verdict(rows), "cells": cells(rows, f != "stiffness")} for f, rows in by_family.items()}
+    families = {f: {"verdict": verdict(rows), "overall": summarise(rows, f != "stiffness"),
+                    "cells": cells(rows, f != "stiffness")} for f, rows in by_family.items()}
     return {"folds": folds_out, "families": families}
 
 
 def plot(evaluation: Dict[str, Any], path: Path) -> None:
     """Per fold family: soft and rigid PIP / MCP mean abs error, rule-based vs learned (held-out data)."""
     fams = list(evaluation["families"])
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.5))
     for ax, joint in zip(axes, ("pip", "mcp")):
         xs = np.arange(len(fams))
         for k, (group, off) in enumerate((("soft", -0.3), ("rigid", 0.1))):
@@ -242,7 +244,8 @@ def plot(evaluation: Dict[str, Any], path: Path) -> None:
             ax.bar(xs + off, rb, 0.2, color=("tab:red", "tab:blue")[k], alpha=0.5, label=f"rule-based, {group}")
             ax.bar(xs + off + 0.2, lr, 0.2, color=("tab:red", "tab:blue")[k], label=f"learned, {group}")
         ax.set_xticks(xs)
-        ax.set_xticklabels([f"held-out {f}" for f in fams])
+        ax.set_xticklabels(fams)
+        ax.set_xlabel("held-out condition family")
         ax.set_ylabel(f"{joint.upper()} mean abs error [deg]")
         ax.grid(alpha=0.3, axis="y")
         ax.legend(fontsize=7)

@@ -27,7 +27,8 @@ constant initial angle in q2). A multinomial logistic classifier on the same fea
 (:data:`CLASSES`). Why a residual: fitted to the angles directly, the network matched the residual one on
 held-out units but extrapolated badly to a held-out placement or stiffness (experiments.learned_estimator's
 docstring has the figures); anchored on the physics, it falls back toward eqs. (10)-(11) where it knows
-least. Inference is numpy float32 only (no pybullet, no scikit-learn, no pickle): the weights are an
+least; and it makes no correction for a rule-based grasp type (adaptive, distal-only, none) absent from its
+training data (``grasp_gate``). Inference is numpy float32 only (no pybullet, no scikit-learn, no pickle): the weights are an
 ``.npz`` of float32 arrays and a ``model.json`` of names and sizes, so that a firmware port is a few
 matrix-vector products (:meth:`ProfileEstimator.cost`).
 """
@@ -51,6 +52,7 @@ SMOOTH = 8  # samples of the causal moving mean before the running maximum (ADC 
 N_PROFILE = TENSION_LEVELS.size + 1  # x(T_0), 31 offsets, fraction reached
 RB_COLS = (N_PROFILE, N_PROFILE + 1)  # where the rule-based (q1, q2) [deg] sit in the features
 N_RULE_BASED = 6  # q1, q2 [deg], has-estimate flag, grasp one-hot (none, adaptive, distal-only)
+GRASP_COLS = slice(N_PROFILE + 3, N_PROFILE + 6)  # the rule-based grasp type's one-hot
 N_FEATURES = N_PROFILE + N_RULE_BASED + len(CHANNELS)
 DEFAULT_DIR = Path(__file__).resolve().parent / "models" / "estimator"
 
@@ -190,18 +192,21 @@ class ProfileEstimator:
 
     Arrays (shapes with F = :data:`N_FEATURES`, H hidden units, C = len(CLASSES)): ``mean``, ``scale`` (F,);
     ``w1`` (F, H), ``b1`` (H,), ``w2`` (H, 2), ``b2`` (2,) (the angle head, degrees); ``wc`` (F, C),
-    ``bc`` (C,) (the class head, on the standardised features).
+    ``bc`` (C,) (the class head, on the standardised features); ``grasp_gate`` (3,): 1 for the rule-based grasp
+    types (none, adaptive, distal-only) seen in training, else 0 (no correction where there was no data).
     """
 
-    ARRAYS = ("mean", "scale", "zmin", "zmax", "w1", "b1", "w2", "b2", "wc", "bc")
+    ARRAYS = ("mean", "scale", "zmin", "zmax", "w1", "b1", "w2", "b2", "wc", "bc", "grasp_gate")
     # the angle head predicts the residual to the rule-based (q1, q2) in the features (RB_COLS)
 
-    def __init__(self, mean, scale, zmin, zmax, w1, b1, w2, b2, wc, bc, meta: Optional[Dict] = None) -> None:
+    def __init__(self, mean, scale, zmin, zmax, w1, b1, w2, b2, wc, bc, grasp_gate=(1.0, 1.0, 1.0),
+                 meta: Optional[Dict] = None) -> None:
         self.mean, self.scale = np.asarray(mean, F32), np.asarray(scale, F32)
         self.zmin, self.zmax = np.asarray(zmin, F32), np.asarray(zmax, F32)
         self.w1, self.b1 = np.asarray(w1, F32), np.asarray(b1, F32)
         self.w2, self.b2 = np.asarray(w2, F32), np.asarray(b2, F32)
         self.wc, self.bc = np.asarray(wc, F32), np.asarray(bc, F32)
+        self.grasp_gate = np.asarray(grasp_gate, F32).reshape(3)
         self.meta = dict(meta or {})
         f, h = self.w1.shape
         if (self.mean.shape, self.scale.shape, self.zmin.shape, self.zmax.shape, self.b1.shape, self.w2.shape, self.b2.shape, self.wc.shape,
@@ -221,7 +226,10 @@ class ProfileEstimator:
         the features (0 where it has none) plus the network's residual."""
         f = np.asarray(feats, dtype=F32)
         z = self._standardise(f)
-        return (f[..., list(RB_COLS)] + np.tanh(z @ self.w1 + self.b1) @ self.w2 + self.b2).astype(F32)
+        # no correction for a grasp type (the rule-based's own verdict) the model never saw in training
+        gate = f[..., GRASP_COLS] @ self.grasp_gate
+        res = np.tanh(z @ self.w1 + self.b1) @ self.w2 + self.b2
+        return (f[..., list(RB_COLS)] + gate[..., None] * res).astype(F32)
 
     @staticmethod
     def base_deg(feats: np.ndarray) -> np.ndarray:
@@ -256,7 +264,7 @@ class ProfileEstimator:
         f, h = self.w1.shape
         c = self.wc.shape[1]
         weights = sum(getattr(self, a).size for a in self.ARRAYS)
-        macs = f * h + h * 2 + f * c + 2 * f + 2  # two layers, the class head, the standardisation, the residual
+        macs = f * h + h * 2 + f * c + 2 * f + 4  # two layers, the class head, the standardisation, the gated residual
         return {"weights": int(weights), "flash_bytes": int(4 * weights),
                 "ram_bytes": int(4 * (f + h + 2 + c)), "multiply_adds": int(macs), "tanh": int(h),
                 "exp": int(c)}
@@ -286,14 +294,15 @@ def load(path: Optional[Path] = None) -> ProfileEstimator:
 
 
 def from_sklearn(scaler, z_range, regressor, classifier, y_mean: Sequence[float] = (0.0, 0.0),
-                 y_scale: Sequence[float] = (1.0, 1.0), meta: Optional[Dict] = None) -> ProfileEstimator:
+                 y_scale: Sequence[float] = (1.0, 1.0), grasp_gate: Sequence[float] = (1.0, 1.0, 1.0),
+                 meta: Optional[Dict] = None) -> ProfileEstimator:
     """Convert fitted scikit-learn parts to the float32 estimator (imports nothing from sklearn).
 
     ``scaler``: a ``StandardScaler`` of the features; ``z_range``: (zmin, zmax) of the standardised training
     features; ``regressor``: an ``MLPRegressor`` with one tanh hidden
     layer fitted on standardised angles ``(q_deg - y_mean) / y_scale`` (folded back into the output layer
     here); ``classifier``: a multinomial ``LogisticRegression`` on the standardised features whose
-    ``classes_`` are indices into :data:`CLASSES`. A class the classifier never saw (a held-out stiffness) gets
+    ``classes_`` are indices into :data:`CLASSES`; ``grasp_gate``: the grasp types seen in training. A class the classifier never saw (a held-out stiffness) gets
     zero weights and a -30 bias: it is never predicted, as it could not be.
     """
     (w1, w2), (b1, b2) = regressor.coefs_, regressor.intercepts_
@@ -308,4 +317,4 @@ def from_sklearn(scaler, z_range, regressor, classifier, y_mean: Sequence[float]
     for row, c in enumerate(seen):
         wc[:, c], bc[c] = coef[row], icpt[row]
     scale = np.where(scaler.scale_ > 0, scaler.scale_, 1.0)
-    return ProfileEstimator(scaler.mean_, scale, z_range[0], z_range[1], w1, b1, w2, b2, wc, bc, meta)
+    return ProfileEstimator(scaler.mean_, scale, z_range[0], z_range[1], w1, b1, w2, b2, wc, bc, grasp_gate, meta)
