@@ -106,7 +106,8 @@ class FingerGraspEnv(FingerBenchEnv):
     contact force measured up to the band's upper edge and ``F_40`` the smallest at Table III's 40 N of
     tension, for this channel, material and placement (:mod:`envs.grasp_forces`: full-duty loadings of eight
     randomised units per entry; the patch force is ~0.15-0.25 N per N of tension, set by the contact's
-    lever, so with the default band F_hold ~ 2.5-4.5 N and F_40 ~ 6-11 N).
+    lever, so with the default band F_hold ~ 2.6-4.7 N and F_40 ~ 5.7-13 N; on the rigid cylinder at the
+    adaptive placement F_hold is 7.5-7.8 N, the peak of the full-speed touch on the proximal phalanx).
 
     **Observation** ``Box(2 n + 2 h + 1,) float32``, n = ticks per step = 1000 / ``control_hz``,
     h = ``history``:

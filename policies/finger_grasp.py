@@ -17,6 +17,8 @@ from typing import Any, Callable, Optional, Tuple
 
 import numpy as np
 
+from hand_urdf.params import DEFAULT_HAND
+
 from .reference_tables import FingerTables, build_tables
 from .state_machine import Command, Estimates, FingerStateMachine, State, Thresholds
 
@@ -54,8 +56,7 @@ class RuleBasedFingerGrasp:
         self.target = target
         self.thresholds = dataclasses.replace(thresholds, target_tension=target)
         self.tables = tables if tables is not None else build_tables("thumb_ip" if finger == THUMB else finger)
-        if metres_per_count is None:
-            from hand_urdf.params import DEFAULT_HAND  # the nominal encoder: exact for every unit (not randomised)
+        if metres_per_count is None:  # the nominal encoder: exact for every unit (the env does not randomise it)
             metres_per_count = DEFAULT_HAND.motor.excursion_per_count
         self.metres_per_count = float(metres_per_count)
         self.machine_factory: MachineFactory = machine_factory if machine_factory is not None else FingerStateMachine
