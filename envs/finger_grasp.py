@@ -93,8 +93,9 @@ class FingerGraspEnv(FingerBenchEnv):
     the paper's soft halt would judge the object (the distal contact's tension + ``rigid_eval_tension``
     20 N ~ 23 N), so the rule-based machine stops at its target on rigid and soft objects alike (its
     rigidity verdict is still unknown then: ``Estimates.rigid == -1`` in 40/40 middle-finger episodes). A band
-    reaching the soft halt is not offered: above ~22 N no break force is both held in the band and passed at
-    40 N on every unit (:func:`~envs.grasp_forces.check_hold_tension`, ``ValueError`` at construction). At full
+    reaching the soft halt is not offered with fragile objects: above ~22 N no break force is both held in the
+    band and passed at 40 N on every unit (:func:`~envs.grasp_forces.check_hold_tension`, ``ValueError`` at
+    construction unless ``fragile=False``). At full
     duty the tension rises ~46 N/s while loading (rigid, adaptive: 3.2 -> 40 N in 0.79 s), ~1 N per
     20 ms step: the 6 N band leaves a 50 Hz policy room to stop inside it.
 
@@ -223,7 +224,8 @@ class FingerGraspEnv(FingerBenchEnv):
         if not lo < hi < PAPER_LOAD:
             raise ValueError(f"band must satisfy 0 < lo < hi < {PAPER_LOAD} N (40 N must break a fragile "
                              f"object), got {band!r}")
-        check_hold_tension(self.finger_name, hi)  # a fragile object must be holdable in the band and 40 N break it
+        if self.fragile_option is not False:  # a fragile object must be holdable in the band and 40 N break it
+            check_hold_tension(self.finger_name, hi)
         self.band = (lo, hi)
         self.hold_seconds = _check_real("hold_seconds", hold_seconds)
         self.max_seconds = _check_real("max_seconds", max_seconds)

@@ -187,7 +187,7 @@ def test_options_accepted_and_rejected():
                dict(placement=1), dict(placement=0.3), dict(history=0), dict(history=8),
                dict(observation="raw"), dict(observation="calibrated"), dict(sensor_noise=False),
                dict(randomise=False), dict(routing_friction=0.2), dict(backend="python"), dict(control_hz=1000),
-               dict(control_hz=20), dict(render_mode="rgb_array"), dict(band=(8.0, 12.0)), dict(hold_seconds=0.2),
+               dict(control_hz=20), dict(render_mode="rgb_array"), dict(band=(8.0, 12.0)), dict(band=(20.0, 28.0), fragile=False), dict(hold_seconds=0.2),
                dict(max_seconds=2.0), dict(finger="thumb", placement=1.0), dict(reward=RewardWeights(time=0.5)),
                dict(device_controller=lambda r: 0.0)):
         FingerGraspEnv(**kw)
@@ -201,7 +201,7 @@ def test_options_accepted_and_rejected():
            (dict(routing_friction=1.0), ValueError), (dict(backend="cuda"), ValueError),
            (dict(render_mode="human"), ValueError), (dict(band=(18.0, 12.0)), ValueError),
            (dict(band=(10.0, 45.0)), ValueError), (dict(band=12.0), TypeError), (dict(band=(0.0, 5.0)), ValueError),
-           (dict(band=(20.0, 28.0)), ValueError),
+           (dict(band=(20.0, 28.0)), ValueError), (dict(band=(20.0, 28.0), fragile=True), ValueError),
            (dict(hold_seconds=0.0), ValueError), (dict(max_seconds=0.4), ValueError),
            (dict(hand="default"), TypeError), (dict(reward={"time": 1.0}), TypeError),
            (dict(device_controller=3), TypeError)]
