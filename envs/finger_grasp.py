@@ -95,9 +95,9 @@ class FingerGraspEnv(FingerBenchEnv):
     rigidity verdict is still unknown then: ``Estimates.rigid == -1`` in 40/40 middle-finger episodes). A band
     reaching the soft halt is not offered with fragile objects: above ~22 N no break force is both held in the
     band and passed at 40 N on every unit (:func:`~envs.grasp_forces.check_hold_tension`, ``ValueError`` at
-    construction unless ``fragile=False``). At full
-    duty the tension rises ~46 N/s while loading (rigid, adaptive: 3.2 -> 40 N in 0.79 s), ~1 N per
-    20 ms step: the 6 N band leaves a 50 Hz policy room to stop inside it.
+    construction unless ``fragile=False``). At full duty the tension rises ~46 N/s while loading (rigid,
+    adaptive: 3.2 -> 40 N in 0.79 s), ~1 N per 20 ms step: the 6 N band leaves a 50 Hz policy room to stop
+    inside it.
 
     **Fragility.** A fragile object fractures (latched, terminal) once its largest contact normal force
     passes ``break_force``: the larger of the proximal-phalanx and the distal (phalanx + pad) normal force
