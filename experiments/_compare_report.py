@@ -80,7 +80,8 @@ def _cell(m: Optional[Dict[str, Any]], unit: str) -> str:
         return "n/a"
     if unit == "rate":
         return f"{m['mean']:.0%} [{m['ci'][0]:.0%}, {m['ci'][1]:.0%}]"
-    return f"{m['mean']:.2f} [{m['ci'][0]:.2f}, {m['ci'][1]:.2f}] (n={m['n']})"
+    d = 3 if unit == "s" else 2  # times to success differ by ms between rows
+    return f"{m['mean']:.{d}f} [{m['ci'][0]:.{d}f}, {m['ci'][1]:.{d}f}] (n={m['n']})"
 
 
 def table_lines(env_summary: Dict[str, Any]) -> List[str]:
