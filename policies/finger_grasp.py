@@ -13,6 +13,7 @@ instability. This module imports neither ``envs`` nor pybullet.
 from __future__ import annotations
 
 import dataclasses
+from functools import lru_cache
 from typing import Any, Callable, Optional, Tuple
 
 import numpy as np
@@ -24,6 +25,13 @@ from .state_machine import Command, Estimates, FingerStateMachine, State, Thresh
 
 THUMB = "thumb"  # the env's name of the thumb IP channel (build_tables calls it "thumb_ip")
 MachineFactory = Callable[..., Any]  # (tables, slope, intercept, metres_per_count, thresholds) -> machine
+
+
+@lru_cache(maxsize=None)
+def default_tables(finger: str) -> FingerTables:
+    """The channel's reference tables (default preload, sideways bench), built once per process (~2 s each):
+    the machines only read them."""
+    return build_tables("thumb_ip" if finger == THUMB else finger)
 
 
 class RuleBasedFingerGrasp:
@@ -55,7 +63,7 @@ class RuleBasedFingerGrasp:
         self.band = (lo, hi)
         self.target = target
         self.thresholds = dataclasses.replace(thresholds, target_tension=target)
-        self.tables = tables if tables is not None else build_tables("thumb_ip" if finger == THUMB else finger)
+        self.tables = tables if tables is not None else default_tables(finger)
         if metres_per_count is None:  # the nominal encoder: exact for every unit (the env does not randomise it)
             metres_per_count = DEFAULT_HAND.motor.excursion_per_count
         self.metres_per_count = float(metres_per_count)
