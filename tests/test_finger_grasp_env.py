@@ -287,3 +287,48 @@ def test_reward_terms_as_documented(baselines):
     for (_, _, before), (_, _, after) in zip(steps, steps[1:]):
         if before["in_band"] and after["in_band"]:
             assert after["reward_terms"]["progress"] == 0.0  # inside the band the distance stays 0
+
+
+def test_random_draws_cover_the_documented_ranges():
+    """stiffness uniform over the four materials, fragile with probability 0.5, placement uniform in [0, 1] (the
+    thumb: 1.0, its offset within +-2 mm); a fixed option leaves the other draws of a seed unchanged."""
+    from envs.finger_grasp import THUMB_JITTER
+
+    env = FingerGraspEnv()
+    fixed = FingerGraspEnv(stiffness="soft6")
+    draws = []
+    for seed in range(24):
+        _, info = env.reset(seed=seed)
+        draws.append((info["stiffness"], info["fragile"], info["placement"]))
+        _, info_fixed = fixed.reset(seed=seed)
+        assert info_fixed["stiffness"] == "soft6" and info_fixed["placement"] == info["placement"]
+        assert info_fixed["fragile"] == info["fragile"]
+        assert (info["break_force"] is None) == (not info["fragile"])
+    assert {d[0] for d in draws} == set(STIFFNESSES)
+    assert 6 <= sum(d[1] for d in draws) <= 18
+    placements = [d[2] for d in draws]
+    assert 0.0 <= min(placements) < 0.25 and 0.75 < max(placements) <= 1.0
+    thumb = FingerGraspEnv(finger="thumb")
+    offsets = []
+    for seed in range(6):
+        _, info = thumb.reset(seed=seed)
+        assert info["placement"] == 1.0
+        offsets.append(thumb.thumb_offset)
+    assert max(abs(o) for o in offsets) <= THUMB_JITTER and len(set(offsets)) == 6
+
+
+def test_truncation_at_max_seconds_without_history():
+    """Holding the duty at 0 never reaches the band: truncated (not terminated) at max_seconds, then a fresh
+    reset works; history=0 leaves the step's samples and the previous action."""
+    env = FingerGraspEnv(history=0, max_seconds=1.0, control_hz=25)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (2 * 40 + 1,)
+    for i in range(1, 100):
+        obs, reward, term, trunc, info = env.step(np.zeros(1, np.float32))
+        assert env.observation_space.contains(obs)
+        if term or trunc:
+            break
+    assert trunc and not term and i == 25 and info["time"] == pytest.approx(1.0)
+    assert info["truncation_reason"].startswith("time limit") and not info["is_success"]
+    assert reward == pytest.approx(-env.weights.time * 0.04)  # no progress at rest: the time term only
+    env.reset(seed=1)
