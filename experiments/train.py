@@ -130,6 +130,14 @@ def _versions() -> Dict[str, str]:
             "torch": torch.__version__, "gymnasium": gymnasium.__version__}
 
 
+def _cpu_seconds() -> float:
+    """CPU time [s] of this process and its finished children (SubprocVecEnv workers count once closed): on a
+    shared machine the budget that wall time hides."""
+    import resource
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def _eval_summary(run_dir: Path) -> Dict[str, Any]:
     import numpy as np
     path = run_dir / "evaluations.npz"
@@ -189,7 +197,7 @@ def train(spec: TrainSpec) -> Dict[str, Any]:
     ])
     model = algo_class(spec.algo)(env=env, seed=spec.seed, tensorboard_log=str(run_dir / "tb"), device="cpu",
                                   verbose=0, **cfg.model_kwargs)
-    t0 = time.time()
+    t0, cpu0 = time.time(), _cpu_seconds()
     model.learn(total_timesteps=steps, callback=callbacks, progress_bar=spec.progress_bar, tb_log_name=spec.algo)
     wall = time.time() - t0
     model.save(str(run_dir / "model.zip"))
@@ -198,10 +206,12 @@ def train(spec: TrainSpec) -> Dict[str, Any]:
         save_normalization(env, run_dir / "normalization.npz")
     env.close()
     eval_env.close()
+    cpu = _cpu_seconds() - cpu0  # after close: the SubprocVecEnv workers' CPU time counts too (evaluation included)
     config = {
         "algo": spec.algo, "env_id": env_id, "env_kwargs": cfg.env_kwargs, "seed": spec.seed,
         "n_envs": cfg.n_envs, "n_timesteps": steps, "timesteps_done": int(model.num_timesteps),
-        "wall_time_s": round(wall, 1), "fps": round(model.num_timesteps / max(wall, 1e-9), 1),
+        "wall_time_s": round(wall, 1), "cpu_time_s": round(cpu, 1),
+        "fps": round(model.num_timesteps / max(wall, 1e-9), 1),
         "normalize": cfg.normalize, "normalize_kwargs": cfg.normalize_kwargs, "hyperparams": cfg.raw,
         "quick": spec.quick, "eval_episodes": spec.eval_episodes, "eval_freq": eval_freq,
         "spec": asdict(spec), "versions": _versions(),
