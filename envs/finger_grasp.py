@@ -173,6 +173,9 @@ class FingerGraspEnv(FingerBenchEnv):
     contact force stays >= 1.7 N below the break force. A uniform random duty never succeeds (0/40, no
     fracture, mean peak tension 3.5 N); full duty never succeeds and breaks every fragile object. Speed:
     ~560 env steps/s per core at 50 Hz with a held action, ~300 with the Python state machine per tick.
+    The baseline closes at full duty until its target, so it enters the band as early as any policy can:
+    its time to success is the task's minimum for that episode (a 50 Hz host policy "full duty until the
+    step's last tension passes 13 N, then 0" succeeds in 40/40 at the same times; middle finger and thumb).
 
     **Version history**: v0 (issue 11): initial release.
     """

@@ -332,3 +332,17 @@ def test_truncation_at_max_seconds_without_history():
     assert info["truncation_reason"].startswith("time limit") and not info["is_success"]
     assert reward == pytest.approx(-env.weights.time * 0.04)  # no progress at rest: the time term only
     env.reset(seed=1)
+
+
+@pytest.mark.parametrize("stiffness", ["rigid", "soft3"])
+def test_a_50Hz_host_policy_can_succeed(stiffness, baselines):
+    """The task is feasible at 50 Hz with a held duty (what RL gets): full duty until the step's last calibrated
+    tension passes 13 N, then 0, holds in the band. Full duty is the fastest way into the band, so this policy
+    and the baseline enter it on the same tick and succeed at the same time."""
+    env = FingerGraspEnv(stiffness=stiffness, fragile=True)
+    n = env.ticks_per_step
+    info, _ = run(env, seed=3, policy=lambda obs: np.array([1.0 if obs[n - 1] < 13.0 else 0.0], np.float32))
+    assert info["is_success"] and not info["fracture"]
+    assert info["peak_tension"] < DEFAULT_BAND[1]
+    base, _ = run(FingerGraspEnv(stiffness=stiffness, fragile=True, device_controller=baselines["middle"]), seed=3)
+    assert base["is_success"] and base["success_time"] == info["success_time"]
