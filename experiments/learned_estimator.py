@@ -19,6 +19,28 @@ stiffness family reports no learned class accuracy.
 Target (item 4): the PIP error on soft objects down by >= 30 % against the rule-based, without making the
 rigid cases worse (MCP and PIP mean abs error on rigid no larger), per fold family, pooled over its folds.
 
+Data also from ``TendonHand/HandGrasp-v0`` (:func:`experiments._estimator_data.hand_records`: the rule-based
+power grasp of the 17 library primitives, 6 seeds, a record per channel with a distal contact; the hand's
+truth is at the reported distal-contact tick, it has no per-phalanx contact in ``info``); its records form
+the placement ``hand`` and their seeds are units of their own.
+
+Measured (full run: 864 bench + 496 hand profiles; mean abs error [deg], rule-based -> learned, pooled over a
+family's folds; ``policies/models/estimator/evaluation.json``):
+
+* held-out unit: soft PIP 7.36 -> 0.60, rigid PIP 0.89 -> 0.42, rigid MCP 2.54 -> 0.49: meets item 4;
+* held-out finger: soft PIP 7.36 -> 1.58, rigid PIP 0.89 -> 0.54, rigid MCP 2.54 -> 1.41: meets;
+* held-out stiffness: soft PIP 7.36 -> 1.79 (-76 %), rigid MCP 2.54 -> 1.18, but rigid PIP 0.89 -> 1.43:
+  fails "rigid not worse" (the correction extrapolated from soft objects adds ~1 deg on the hand's rigid
+  grasps, whose PIP is still on its stop);
+* held-out placement: soft PIP 7.36 -> 8.68: fails (adaptive held out: unchanged, the grasp gate;
+  distal-only held out 0.00 -> 3.88; hand held out 3.80 -> 3.99).
+
+Why a residual with a gate and a clip (bench data, before the hand's): fitted to the angles directly, the
+same network gave held-out-unit soft PIP 0.27 deg but held-out placement 26.0 and held-out rigid 2.83 (rule-
+based 1.52); as a residual on eqs. (10)-(11) with L2 1e-3, 11.75 and 1.30; with features clipped to the
+training range and L2 10, distal-only held out 2.1 and rigid 1.11; with the gate, a held-out placement
+leaves eqs. (10)-(11) as they are.
+
     python -m experiments.learned_estimator [--quick] [--out DIR]
 
 The full run writes the shipped model and ``evaluation.json`` to ``policies/models/estimator/``; ``--quick``
@@ -51,6 +73,11 @@ HIDDEN = 24  # tanh units
 # 0.3, 1, 3, 10 on the stiffness and placement folds (so not blind to them; module docstring): the held-out
 # rigid fold's PIP error fell 2.8 -> 1.1 deg from 1e-3 to 10, the soft folds stayed within 0.5 deg
 ALPHA = 10.0
+# profiles of a rule-based grasp type a training set needs before the model corrects that type: one unit's
+# bench sweep of a placement (4 fingers x 4 stiffnesses x 24 units = 384 adaptive profiles in the full set)
+# is far above it; the 53 adaptive verdicts of the hand's power grasps are below it (their correction,
+# applied to the bench's adaptive grasps, doubled the PIP error there)
+GATE_MIN_PROFILES = 100
 MAX_ITER = 1000  # lbfgs iterations (the full data set converges in ~540)
 UNIT_GROUPS = 4
 FULL_UNITS = tuple(range(24))
@@ -97,7 +124,8 @@ def fit(x: np.ndarray, y: np.ndarray, c: np.ndarray, seed: int = 0, meta: Option
         reg = MLPRegressor(hidden_layer_sizes=(HIDDEN,), activation="tanh", alpha=ALPHA, solver="lbfgs",
                            max_iter=MAX_ITER, random_state=seed).fit(z[ok], (res[ok] - ym) / ys)
         clf = LogisticRegression(C=1.0, max_iter=2000).fit(z, c)
-    gate = (x[:, le.GRASP_COLS].max(axis=0) > 0).astype(float)  # the grasp types this training set holds
+    # the grasp types this training set holds with enough support to correct (GATE_MIN_PROFILES)
+    gate = (x[:, le.GRASP_COLS].sum(axis=0) >= GATE_MIN_PROFILES).astype(float)
     return le.from_sklearn(scaler, z_range, reg, clf, ym, ys, gate, meta)
 
 
