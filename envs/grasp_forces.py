@@ -12,11 +12,11 @@ peak of ``F`` up to the first tick at that tension (a transient peak breaks an o
 force), the largest and the smallest over the units.
 
 **What it shows** (the committed table): the patch force per N of tension is set by the lever of the contact
-(the tendon's moment arm against the contact's): about 0.24 N/N at the adaptive placement (the proximal
-phalanx's patch) and 0.15-0.17 N/N distal-only (the pad's patch) on the middle finger at 40 N; the material
-changes it by less than ~15 %. The 40 N force is 2.1-4.1 times the peak force up to 18 N (the default
-band's upper edge) everywhere except the rigid cylinder at the adaptive placement (1.3-1.45): there a
-full-speed touch of the proximal phalanx on PyBullet's rigid contact peaks at 7.3-8.1 N before the loading
+(the tendon's moment arm against the contact's): on the middle finger at 40 N (weakest unit) 0.24-0.27 N/N at
+the adaptive placement (the proximal phalanx's patch), 0.14-0.16 N/N distal-only (the pad's patch); the
+material changes it by up to ~16 %. The 40 N force is 2.1-3.2 times the peak force up to 18 N (the default
+band's upper edge) everywhere except the rigid cylinder at the adaptive placement (1.25-1.34): there a
+full-speed touch of the proximal phalanx on PyBullet's rigid contact peaks at 7.5-7.8 N before the loading
 begins (the impact, not the holding), and the break force must stay above that peak too.
 
 **The break force** (:func:`break_force`): ``F_hold + u (F_40 - F_hold)`` with ``u`` drawn in
