@@ -31,6 +31,18 @@ least; and it makes no correction for a rule-based grasp type (adaptive, distal-
 training data (``grasp_gate``). Inference is numpy float32 only (no pybullet, no scikit-learn, no pickle): the weights are an
 ``.npz`` of float32 arrays and a ``model.json`` of names and sizes, so that a firmware port is a few
 matrix-vector products (:meth:`ProfileEstimator.cost`).
+
+**When**: the profile runs to the end of loading (the target or the soft halt), so the learned angles are
+available then, not at the distal contact as eqs. (10)-(11)'s are; they still estimate the angles at the
+first tick of distal contact (Table III's "actual").
+
+**Firmware port** (the shipped model, F = 44, H = 24): 1489 float32 weights = 5956 B of flash; one estimate
+per channel per grasp: 1372 multiply-adds, 24 tanh, 4 exp (a few us on the Teensy 4.1's 600 MHz Cortex-M7
+FPU; one channel per tick keeps it near the 5,000-instruction-per-tick goal of ``experiments.firmware_cost``).
+RAM: per channel the 32-level x(T) profile and the 8-sample smoothing ring while loading (as encoder counts
+and ADC codes, uint16: 80 B; as float32: 160 B), x 5 channels 400-800 B, plus 296 B of shared scratch
+(features, hidden layer, outputs). The Cortex-M7 build stands at 8140 B of its 8192 B RAM goal
+(docs/design_notes.md), so the port would exceed that goal by ~0.6-0.9 KB (not the Teensy's 1 MB of RAM).
 """
 
 from __future__ import annotations

@@ -74,8 +74,12 @@ def test_shipped_model_loads_and_predicts_float32(bench_record):
     with np.load(le.DEFAULT_DIR / "weights.npz", allow_pickle=False) as z:  # no pickle needed
         assert set(z.files) == set(model.ARRAYS)
     cost = model.cost()
-    # the Teensy 4.1 (paper's device): 8 MB flash, 1 MB RAM: the model is a few kB and a few thousand MACs
-    assert cost["flash_bytes"] < 16 * 1024 and cost["multiply_adds"] < 5000
+    from experiments.firmware_cost import GOAL_INSTR
+
+    # one channel's estimate per tick: its operations alone (a lower bound on its instructions, ~3 per
+    # multiply-add with the loads) stay under the firmware's per-tick instruction goal; 4 bytes per weight
+    assert cost["multiply_adds"] + cost["tanh"] + cost["exp"] < GOAL_INSTR
+    assert cost["flash_bytes"] == 4 * cost["weights"]
 
 
 def test_loco_split_never_trains_on_the_held_out_condition():
