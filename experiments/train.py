@@ -277,10 +277,12 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     if not a.algo or not a.env:
         ap.error("--algo and --env are required (or --export RUN --name NAME)")
     json.loads(a.env_kwargs)  # fail here, not in a worker
+    # absolute paths: a Ray worker (or a cluster node) need not share this process's working directory
+    conf = str(Path(a.conf_file).resolve()) if a.conf_file else None
     episodes = a.eval_episodes if a.eval_episodes is not None else (1 if a.quick else 10)
     seeds = a.seeds if a.seeds else [a.seed]
     specs = [TrainSpec(algo=a.algo, env_id=a.env, seed=s, timesteps=a.timesteps, n_envs=a.n_envs, quick=a.quick,
-                       out=a.out, conf_file=a.conf_file, env_kwargs=a.env_kwargs, eval_freq=a.eval_freq,
+                       out=str(Path(a.out).resolve()), conf_file=conf, env_kwargs=a.env_kwargs, eval_freq=a.eval_freq,
                        eval_episodes=episodes, checkpoint_freq=a.checkpoint_freq, vec_env=a.vec_env,
                        progress_bar=not a.no_progress_bar and len(seeds) == 1) for s in seeds]
     if len(specs) == 1 and a.backend == "process":
