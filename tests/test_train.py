@@ -180,3 +180,37 @@ def test_seeds_fan_out_on_the_backend(tmp_path: Path):
     wa = a.model.policy.actor.mu.weight.detach().numpy()
     wb = b.model.policy.actor.mu.weight.detach().numpy()
     assert not np.array_equal(wa, wb)
+
+
+def test_recurrent_policy_reloads_with_its_state(tmp_path: Path):
+    """RecurrentPPO trains on FingerGrasp without the stacked history (its YAML's env_kwargs) and reloads
+    through policies.learned, whose state follows SB3's own predict loop step for step; reset() starts over."""
+    import gymnasium as gym
+    from sb3_contrib import RecurrentPPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+    from experiments.train import train
+    import envs  # noqa: F401
+
+    train(TrainSpec(algo="recurrent_ppo", env_id=FINGER, seed=0, timesteps=256, n_envs=1, quick=True,
+                    out=str(tmp_path), eval_freq=256, eval_episodes=1, progress_bar=False))
+    run = tmp_path / "FingerGrasp-v0" / "recurrent_ppo_0"
+    pi = learned.load(run)
+    assert pi.recurrent and pi.env_kwargs == {"history": 0}
+    env = gym.make(FINGER, **pi.env_kwargs)
+    assert env.observation_space.shape == (41,)  # 2 x 20 samples + the previous action, no history
+    vn = VecNormalize.load(str(run / "vecnormalize.pkl"), DummyVecEnv([lambda: gym.make(FINGER, history=0)]))
+    model = RecurrentPPO.load(str(run / "model.zip"), device="cpu")
+    obs, _ = env.reset(seed=1)
+    first = obs
+    pi.reset()
+    state, start, actions = None, np.array([True]), []
+    for _ in range(15):
+        a = pi.predict(obs)
+        b, state = model.predict(vn.normalize_obs(obs), state=state, episode_start=start, deterministic=True)
+        start = np.array([False])
+        assert np.array_equal(a, b)
+        actions.append(a)
+        obs, *_ = env.step(a)
+    pi.reset()
+    assert np.array_equal(pi.predict(first), actions[0])
+    env.close()
