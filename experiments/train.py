@@ -9,7 +9,8 @@ Hyperparameters come from ``hyperparams/<algo>.yml`` (RL-Zoo format, keyed by en
 the same files ``python -m rl_zoo3.train --gym-packages envs --conf-file hyperparams/ppo.yml`` reads (RL-Zoo calls
 the recurrent PPO ``ppo_lstm``). A run uses ``make_vec_env`` (``SubprocVecEnv`` for more than one env, the
 module-prefixed id ``envs:TendonHand/...`` so that spawned workers register our envs), ``VecNormalize`` where the
-YAML says ``normalize``, an ``EvalCallback`` on a separate env (deterministic actions; ``is_success`` recorded),
+YAML says ``normalize`` (over ``VecCheckNan``: a non-finite reward or observation stops the run at once, naming
+the step), an ``EvalCallback`` on a separate env (deterministic actions; ``is_success`` recorded),
 a ``CheckpointCallback``, TensorBoard logs and SB3's progress bar. The seed goes to the model (``seed=``, torch and
 the action noise) and to the envs' first reset (worker ``i`` resets with ``seed + i``; the eval env with
 ``seed + 10000``). Torch runs at one thread per process.
@@ -157,7 +158,7 @@ def train(spec: TrainSpec) -> Dict[str, Any]:
     """Run one training run (see module docstring) and return its summary (also in ``config.json``)."""
     import torch
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
-    from stable_baselines3.common.vec_env import VecNormalize
+    from stable_baselines3.common.vec_env import VecCheckNan, VecNormalize
 
     torch.set_num_threads(1)  # one core per run: the machine is shared, and these nets are small
     os.environ.setdefault("OMP_NUM_THREADS", "1")  # inherited by the env workers
@@ -166,8 +167,11 @@ def train(spec: TrainSpec) -> Dict[str, Any]:
                       n_envs=spec.n_envs, n_timesteps=spec.timesteps, env_kwargs=json.loads(spec.env_kwargs))
     run_dir = spec.run_dir()
     (run_dir / "monitor").mkdir(parents=True, exist_ok=True)
-    env = _make_envs(cfg, cfg.n_envs, spec.seed, run_dir / "monitor", spec.vec_env)
-    eval_env = _make_envs(cfg, 1, spec.seed + EVAL_SEED_OFFSET, None)
+    # a NaN/inf reward or observation stops the run at its step, naming it (VecNormalize would otherwise carry
+    # it into the return statistics and the policy's weights: a BlindGrasp run died that way, issue 11)
+    env = VecCheckNan(_make_envs(cfg, cfg.n_envs, spec.seed, run_dir / "monitor", spec.vec_env), raise_exception=True)
+    # wrapped the same way (EvalCallback's statistics sync walks both wrapper stacks in step)
+    eval_env = VecCheckNan(_make_envs(cfg, 1, spec.seed + EVAL_SEED_OFFSET, None), raise_exception=True)
     if cfg.normalize:
         env = VecNormalize(env, **cfg.normalize_kwargs)
         # the eval env uses the training statistics (EvalCallback syncs them) and reports raw returns
