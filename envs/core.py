@@ -129,6 +129,11 @@ class TendonHandEnv(gym.Env):
 
     With a ``device_controller`` the duties applied each tick are the controller's; the action still
     moves the arm and is passed to the controller as the host's command.
+
+    **Simulator failure**: a non-finite hand, arm or object state (the task's ``divergence()``), a tension
+    above twice the SEA's block limit, or a non-finite reward truncates the step (``truncated=True``,
+    ``info["truncation_reason"]`` naming it; a non-finite reward is returned as 0, the observation clipped to
+    its space); ``step`` then raises ``RuntimeError`` until ``reset``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
@@ -275,6 +280,12 @@ class TendonHandEnv(gym.Env):
         obs = self._observation()
         reason = self._divergence()
         reward, terminated, extra = task.evaluate(self, a)
+        if not math.isfinite(reward):
+            # never hand a learner a non-finite reward (VecNormalize would carry it into the weights): it
+            # truncates as a simulator failure, the checks above naming the body where they caught it
+            if reason is None:
+                reason = f"simulation diverged at tick {self.tick}: non-finite reward ({reward})"
+            reward = 0.0
         info = self._info()
         info.update(extra)
         if reason is not None:
@@ -295,7 +306,11 @@ class TendonHandEnv(gym.Env):
             return f"simulation diverged at tick {self.tick}: non-finite hand state"
         if float(b.tension.max()) > 2.0 * self.hand.params.sea.max_tension:
             return f"simulation diverged at tick {self.tick}: tension {float(b.tension.max()):.1f} N"
-        return None
+        # once per step: the arm's and the task's bodies (a BlindGrasp-v0 training run met a NaN reward)
+        if not np.isfinite(self.arm.joint_angles()).all():
+            return f"simulation diverged at tick {self.tick}: non-finite arm joint angles"
+        task_check = getattr(self.task, "divergence", None)
+        return task_check() if task_check is not None else None
 
     def _observation(self) -> Dict[str, np.ndarray]:
         cal = self.hand.calibration

@@ -198,3 +198,24 @@ def test_every_library_object_starts_standing_with_the_hand_at_its_start_pose():
         assert abs(info["lift"]) < 1e-3, (name, info["lift"])
         assert not info["digits_touching"].any(), name
         env.close()
+
+
+@pytest.mark.parametrize("env_id", ["TendonHand/HandGrasp-v0", "TendonHand/BlindGrasp-v0"])
+def test_a_body_gone_to_nan_truncates_with_a_reason_and_never_returns_a_nan_reward(env_id):
+    # a BlindGrasp-v0 PPO run met a NaN reward (issue 11): a diverged PyBullet body must end the episode as a
+    # simulator failure, with finite reward and observation, and the env then refuses to step
+    env = gym.make(env_id).unwrapped
+    try:
+        env.reset(seed=0)
+        c = env.sim.client
+        nan = float("nan")
+        c.resetBasePositionAndOrientation(env.task.obj.body, [nan, nan, nan], [0.0, 0.0, 0.0, 1.0])
+        obs, reward, terminated, truncated, info = env.step(np.zeros(ACTION_SIZE, dtype=np.float32))
+        assert truncated and not terminated
+        assert "non-finite" in info["truncation_reason"]
+        assert math.isfinite(reward)
+        assert all(np.isfinite(v).all() for v in obs.values())
+        with pytest.raises(RuntimeError, match="simulator failure"):
+            env.step(np.zeros(ACTION_SIZE, dtype=np.float32))
+    finally:
+        env.close()

@@ -218,6 +218,13 @@ class HandGraspTask:
                     out[i] += cp[9]
         return out
 
+    def divergence(self) -> Optional[str]:
+        """Why the object's state left the reals this step, or None (the core env truncates on it)."""
+        pos, orn = self._base_pose(self.obj.body)
+        if not (all(math.isfinite(v) for v in pos) and all(math.isfinite(v) for v in orn)):
+            return f"simulation diverged at tick {self.env.tick}: non-finite object pose"
+        return None  # non-finite contact forces show in the reward, which the core env checks too
+
     def evaluate(self, env, action: np.ndarray) -> Tuple[float, bool, Dict[str, Any]]:
         forces = self.digit_forces()
         self._forces = forces
