@@ -47,8 +47,10 @@ CONDITION_SEED = 11  # the FingerGrasp placements' generator: default_rng((CONDI
 # the blind-grasp set and the fragile ketchup bottle (15 N per-contact damage threshold; the paper cup, tried
 # first, is never grasped by the baseline: 0/3, no READY in 12 s), 3 seeds each (leave-one-out recognition
 # needs >= 2 other grasps of an object); BlindGrasp: the 50 mm cylinder rigid and soft3, the rigid 65 mm
-# sphere, 3 seeds each. Measured (09:14-09:27 UTC, load average 6-10 on the 2 cores, learned rows not yet
-# shipped): 13.1 min; simulated time per worker-second 0.5-0.8 (hand envs), 1.2-3.2 (FingerGrasp).
+# sphere, 3 seeds each: 224 trials, 1763 s of simulated time (random and learned rows run to the time limit
+# but for early terminations), i.e. 14.7 min at 1 simulated s per worker-second on 2 workers. Measured with
+# every row (main 0248cbc): 5.5 min at load average ~1 (2.75 simulated s per worker-second), 8.4 min at load
+# 3-4; the rule-based and random rows alone took 13.1 min at load 6-10 (0.5-0.8 s/s in the hand envs).
 FULL: Dict[str, Dict[str, Any]] = {
     "finger": {"trials": 32},
     "hand": {"objects": ("cylinder_d50_rigid", "cylinder_d50_soft3", "sphere_d65_rigid", "sphere_d65_soft6",
