@@ -14,7 +14,9 @@ setup(
     description="PyBullet + Gymnasium simulation of an underactuated hand with tendon-based proprioception",
     python_requires=">=3.11",
     packages=["hand_urdf", "envs", "policies", "firmware_port", "experiments"],
-    package_data={"hand_urdf": ["urdf/*.urdf"], "experiments": ["paper_figures.json"]},
+    # data the code reads at run time: the URDFs, the object library and measured tables, the shipped models
+    package_data={"hand_urdf": ["urdf/*.urdf"], "experiments": ["paper_figures.json"], "envs": ["*.json"],
+                  "policies": ["models/*/*"]},
     install_requires=REQUIREMENTS,
     # optional: trials as Ray tasks (experiments._backend, --backend ray); the one pin of the extra (the
     # core's pins are requirements.txt); scripts/test.sh installs it for the Ray test
