@@ -1,7 +1,13 @@
 """The one place that owns a PyBullet client: connection, time step, gravity, body loading, rendering.
 
-Each env makes its own :class:`BulletSim` (DIRECT mode), so many envs per process are safe. The
-physics runs at the device's 1 kHz loop with one solver sub-step.
+Each env makes its own :class:`BulletSim` (DIRECT mode, or GUI for ``render_mode="human"``), so many envs
+per process are safe. The physics runs at the device's 1 kHz loop with one solver sub-step.
+
+**Copies and pickles.** A PyBullet client is a connection id into the C library's process-global table:
+copying the Python object copies the id, so two "copies" would drive one physics world and deleting either
+would disconnect both. A :class:`BulletSim` therefore refuses ``copy.copy``, ``copy.deepcopy`` and
+``pickle`` with a ``TypeError`` saying how to make a second, independent env (:data:`COPY_MESSAGE`), and so
+does every env (:class:`OwnsBulletSim`, before and after ``reset``).
 """
 
 from __future__ import annotations
@@ -10,7 +16,7 @@ import contextlib
 import os
 import sys
 from pathlib import Path
-from typing import Iterator, Sequence, Tuple
+from typing import Any, Iterator, Sequence, Tuple
 
 import numpy as np
 import pybullet as pb
@@ -37,18 +43,49 @@ def _quiet_stdout() -> Iterator[None]:
         os.close(saved)
 
 
+COPY_MESSAGE = ("a TendonHand env owns a PyBullet physics client, which cannot be copied or pickled (a copy would "
+                "drive the same physics world, and deleting it would disconnect the original): make a second, "
+                "independent env instead, with gym.make(env.spec.id, **env.spec.kwargs) or the env's constructor "
+                "(in a fresh or spawned process use the module-prefixed id 'envs:TendonHand/...'), and reset it")
+
+
+class OwnsBulletSim:
+    """Mixin of the envs: ``copy.copy``, ``copy.deepcopy`` and ``pickle`` of the env raise ``TypeError``
+    (:data:`COPY_MESSAGE`) whether or not it has been reset, so the rule does not depend on its state."""
+
+    def __reduce_ex__(self, protocol: object) -> Any:
+        raise TypeError(COPY_MESSAGE)
+
+    def __deepcopy__(self, memo: dict) -> Any:
+        raise TypeError(COPY_MESSAGE)
+
+    def __copy__(self) -> Any:
+        raise TypeError(COPY_MESSAGE)
+
+
 class BulletSim:
-    """A headless PyBullet world stepping at ``dt`` seconds."""
+    """A PyBullet world stepping at ``dt`` seconds: headless (DIRECT), or PyBullet's OpenGL window with
+    ``gui=True`` (one per process, PyBullet's limit; the caller checks that a display exists)."""
 
     def __init__(self, dt: float = 1e-3, gravity: Sequence[float] = (0.0, 0.0, -9.81),
-                 solver_iterations: int = 50) -> None:
+                 solver_iterations: int = 50, gui: bool = False) -> None:
         with _quiet_stdout():
-            self.client = bullet_client.BulletClient(connection_mode=pb.DIRECT)
+            self.client = bullet_client.BulletClient(connection_mode=pb.GUI if gui else pb.DIRECT)
         self.dt = dt
         self.client.setPhysicsEngineParameter(fixedTimeStep=dt, numSubSteps=0,
                                               numSolverIterations=solver_iterations,
                                               deterministicOverlappingPairs=1)
         self.set_gravity(gravity)
+
+    def __reduce_ex__(self, protocol: object) -> Any:
+        # pickle, copy.copy and copy.deepcopy all come here: refuse (module docstring, "Copies and pickles")
+        raise TypeError(COPY_MESSAGE)
+
+    def __deepcopy__(self, memo: dict) -> Any:
+        raise TypeError(COPY_MESSAGE)
+
+    def __copy__(self) -> Any:
+        raise TypeError(COPY_MESSAGE)
 
     def set_gravity(self, gravity: Sequence[float]) -> None:
         self.gravity = tuple(float(g) for g in gravity)

@@ -38,9 +38,9 @@ from hand_urdf.params import DEFAULT_HAND, PRELOADS, HandParams, preload as prel
 
 from .actuator import SeaCalibration
 from .arm import Arm, configure_physics, matrix_to_quat, quat_to_matrix, rotvec_to_matrix
-from .bullet_sim import BulletSim
+from .bullet_sim import BulletSim, OwnsBulletSim
 from .hand import N_PSF, DeviceCalibration, Hand
-from .options import check_flag, check_name
+from .options import check_action, check_flag, check_hand, check_name, check_render_mode, check_reset_options
 from .psf_module import check_routing_friction
 
 TICK_HZ = 1000
@@ -99,7 +99,7 @@ def check_control_hz(value: object) -> int:
     return hz
 
 
-class TendonHandEnv(gym.Env):
+class TendonHandEnv(OwnsBulletSim, gym.Env):
     """The hand on the RB5-850 arm with a task. See the module docstring and the task's docstring for
     the spaces, reward and termination (``envs.tasks``).
 
@@ -115,8 +115,9 @@ class TendonHandEnv(gym.Env):
     arm_joints      (6,)        arm joint angles (its encoders)        rad / rad
     ==============  ==========  =====================================  =========================
 
-    **Action** ``Box(12,) float32``, every element in [-1, 1] (values outside are clipped; a wrong shape,
-    NaN or inf raises ``ValueError``):
+    **Action** ``Box(12,) float32``, every element in [-1, 1] (the envs' one rule, :mod:`envs.options`:
+    values outside are clipped; a wrong shape or dtype (strings, objects, bools), ``None``, NaN or inf raises
+    ``ValueError`` naming the element or the expected shape):
 
     =====  ===================  ================================================
     index  element              scale
@@ -134,17 +135,29 @@ class TendonHandEnv(gym.Env):
     above twice the SEA's block limit, or a non-finite reward truncates the step (``truncated=True``,
     ``info["truncation_reason"]`` naming it; a non-finite reward is returned as 0, the observation clipped to
     its space); ``step`` then raises ``RuntimeError`` until ``reset``.
+
+    **Inputs, copies, processes**: every option is checked at construction (``TypeError`` / ``ValueError``
+    naming it and what it accepts; flags are bools only); ``reset`` takes no options (any key is a
+    ``ValueError``); ``hand`` may be a :class:`HandParams` or its dict form (what ``EnvSpec.to_json`` writes,
+    :func:`envs.options.check_hand`), so a spec round-trips through JSON. ``render_fps`` is ``control_hz``
+    (one frame per step); ``render_mode="human"`` opens PyBullet's GUI and needs an X display (without
+    ``DISPLAY`` the constructor raises ``RuntimeError`` naming it). ``copy``/``deepcopy``/``pickle`` raise
+    ``TypeError`` (a PyBullet client cannot be duplicated: make a second env with
+    ``gym.make(env.spec.id, **env.spec.kwargs)``). In a fresh or spawned process (``AsyncVectorEnv`` with
+    ``context="spawn"``, SB3's ``SubprocVecEnv`` with ``start_method="spawn"``) use the module-prefixed id
+    ``"envs:TendonHand/HandGrasp-v0"`` (or ``BlindGrasp-v0``): Gymnasium imports ``envs`` first, which
+    registers the ids.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+    # render_fps is the control rate (one frame per step): the class value is the default's, the instance's its own
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
 
     def __init__(self, task: Task, control_hz: int = 50, device_controller: Optional[DeviceController] = None,
                  observation: str = "calibrated", preload: str = "late_pip", sensor_noise: bool = True,
                  randomise: bool = False, routing_friction: float = 0.0, hand: HandParams = DEFAULT_HAND,
                  bank_backend: str = "c", ee_speed: float = 0.1, ee_angular_speed: float = 0.5,
                  render_mode: Optional[str] = None) -> None:
-        if not isinstance(hand, HandParams):
-            raise TypeError(f"hand must be a HandParams, got {type(hand).__name__}")
+        hand = check_hand(hand)  # a HandParams, or its dict form (EnvSpec.from_json)
         self.task = task
         self.control_hz = check_control_hz(control_hz)
         self.ticks_per_step = TICK_HZ // self.control_hz
@@ -161,9 +174,7 @@ class TendonHandEnv(gym.Env):
             if isinstance(v, bool) or not isinstance(v, numbers.Real) or not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive finite number, got {v!r}")
         self.ee_speed, self.ee_angular_speed = float(ee_speed), float(ee_angular_speed)
-        if render_mode is not None:
-            check_name("render_mode", render_mode, ("rgb_array",))
-        self.render_mode = render_mode
+        self.render_mode = check_render_mode(render_mode)
         self.metadata = dict(self.metadata, render_fps=self.control_hz)
         self.nominal_hand = hand
         n = self.ticks_per_step
@@ -209,7 +220,7 @@ class TendonHandEnv(gym.Env):
     def _build(self, rng: np.random.Generator) -> None:
         if self.sim is not None:
             self.sim.close()
-        self.sim = BulletSim(dt=self.nominal_hand.dt)
+        self.sim = BulletSim(dt=self.nominal_hand.dt, gui=self.render_mode == "human")
         configure_physics(self.sim)
         self.arm = Arm(self.sim, control_dt=self._ik_every * self.nominal_hand.dt)
         self.hand = Hand(self.sim, self.arm.body, self.nominal_hand, preload_by_name(self.preload_name), rng,
@@ -219,9 +230,8 @@ class TendonHandEnv(gym.Env):
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
+        check_reset_options(options)  # none: an unknown key is an error, not silently ignored
         super().reset(seed=seed)
-        if options:
-            raise ValueError(f"reset takes no options, got {sorted(options)}")
         self._build(self.np_random)
         self.tick = 0
         self.failure = None
@@ -236,16 +246,7 @@ class TendonHandEnv(gym.Env):
 
     def check_action(self, action: Any) -> np.ndarray:
         """The action as float32 (12,) clipped to [-1, 1]; ``ValueError`` naming the problem otherwise."""
-        if action is None:
-            raise ValueError(f"action must be an array of shape ({ACTION_SIZE},), got None")
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (ACTION_SIZE,):
-            raise ValueError(f"action must have shape ({ACTION_SIZE},) ({', '.join(ACTION_NAMES)}), got {a.shape}")
-        bad = ~np.isfinite(a)
-        if bad.any():
-            i = int(np.argmax(bad))
-            raise ValueError(f"action element {i} ({ACTION_NAMES[i]}) is {a[i]}: must be finite")
-        return np.clip(a, -1.0, 1.0).astype(np.float32)
+        return check_action(action, (ACTION_SIZE,), ACTION_NAMES).astype(np.float32)  # envs.options' one rule
 
     def step(self, action):
         if self.hand is None:

@@ -17,8 +17,8 @@ from hand_urdf.params import DEFAULT_HAND, PRELOADS, FingerParams, HandParams, T
 from hand_urdf.urdf_builder import URDF_DIR
 
 from .actuator import SeaCalibration, SeriesElasticActuator, TensionSensor
-from .bullet_sim import BulletSim
-from .options import check_flag, check_name
+from .bullet_sim import BulletSim, OwnsBulletSim
+from .options import check_action, check_flag, check_hand, check_name, check_render_mode, check_reset_options
 from .objects import GRASPS, CylinderObject, cylinder_centre, material, thumb_cylinder_centre
 from .psf_module import check_routing_friction
 from .tendon_bank import BACKENDS, BankChannel, ChannelView, TendonBank
@@ -61,7 +61,7 @@ def randomised_hand(hand: HandParams, rng: np.random.Generator) -> HandParams:
     )
 
 
-class FingerBenchEnv(gym.Env):
+class FingerBenchEnv(OwnsBulletSim, gym.Env):
     """One PSF module (a finger or the thumb IP, + MPC-SEA) on a fixture, optionally facing the 50 mm test
     cylinder.
 
@@ -80,7 +80,10 @@ class FingerBenchEnv(gym.Env):
     encoder count, as float32.
 
     **Action** ``Box(1,) float32`` in [-1, 1]: motor PWM duty (+ reels the tendon in = flexes). |duty|
-    below the 3 % dead band does not move the motor; the gearbox holds the spool at zero duty.
+    below the 3 % dead band does not move the motor; the gearbox holds the spool at zero duty. The envs' one
+    action rule (:mod:`envs.options`): values outside [-1, 1] are clipped; a wrong shape (a scalar, ``(2,)``,
+    an empty array), a non-real dtype (strings, objects, bools), ``None``, NaN or inf raise ``ValueError``
+    naming the element or the expected shape. ``reset`` takes no options (any key is a ``ValueError``).
 
     **Reward** 0 (a measurement bench, not a task); **termination** never; **truncation** by the
     registered ``max_episode_steps`` (5000 ticks = 5 s), or by a simulator failure: if the state leaves what
@@ -123,7 +126,20 @@ class FingerBenchEnv(gym.Env):
     its reference; bit-identical). Invalid options raise at construction: ``TypeError`` for a wrong type (a bool
     option given ``"False"`` or ``1``, a name given a number), ``ValueError`` for a value outside the
     allowed set or range, naming the parameter and what it accepts.
-    :meth:`apply_fingertip_force` pushes the fingertip for disturbance studies.
+    ``hand`` may also be given in its dict form (``dataclasses.asdict``, what ``EnvSpec.to_json`` writes and
+    ``EnvSpec.from_json`` returns), converted back by :func:`envs.options.check_hand`, so a spec round-trips
+    through JSON. :meth:`apply_fingertip_force` pushes the fingertip for disturbance studies.
+
+    **Rendering**: ``render_fps`` is 1000 (one step = one 1 ms tick, so a recorded video plays in real time);
+    ``render_mode="rgb_array"`` returns TinyRenderer frames headless, ``"human"`` opens PyBullet's GUI (one per
+    process) and needs an X display: without ``DISPLAY`` the constructor raises ``RuntimeError`` naming it.
+
+    **Copies and processes**: ``copy.copy``, ``copy.deepcopy`` and ``pickle`` raise ``TypeError``
+    (:data:`envs.bullet_sim.COPY_MESSAGE`): a PyBullet client cannot be duplicated, so make a second env with
+    ``gym.make(env.spec.id, **env.spec.kwargs)`` or the constructor. In a fresh or spawned process (e.g.
+    ``AsyncVectorEnv(..., context="spawn")``, SB3's ``SubprocVecEnv`` with ``start_method="spawn"``) use the
+    module-prefixed id ``"envs:TendonHand/FingerBench-v1"``: Gymnasium imports ``envs`` (which registers the
+    ids) before making it, while the bare ``TendonHand/...`` id exists only where ``envs`` was imported.
 
     **Version history**
 
@@ -144,21 +160,20 @@ class FingerBenchEnv(gym.Env):
       :class:`~envs.tendon_bank.ChannelView`), bit-identical to the former ``PsfModule``, so v1 stays.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+    # one step is one 1 ms tick: a recorded video plays in real time at 1000 frames/s
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 1000}
 
     def __init__(self, finger: str = "middle", orientation: str = "sideways", preload: str = "late_pip",
                  obj: Optional[str] = None, stiffness: str = "rigid", sensor_noise: bool = True,
                  randomise: bool = False, routing_friction: float = 0.0, observation: str = "calibrated",
                  hand: HandParams = DEFAULT_HAND, render_mode: Optional[str] = None, backend: str = "c") -> None:
         # every option is checked here, once: the 1 kHz step trusts them
-        if not isinstance(hand, HandParams):
-            raise TypeError(f"hand must be a HandParams, got {type(hand).__name__}")
+        hand = check_hand(hand)  # a HandParams, or its dict form (EnvSpec.from_json)
         if obj is not None:
             check_name("obj", obj, GRASPS)
         check_name("observation", observation, ("calibrated", "raw"))
         self.backend = check_name("backend", backend, BACKENDS)
-        if render_mode is not None:
-            check_name("render_mode", render_mode, ("rgb_array",))
+        render_mode = check_render_mode(render_mode)
         self.nominal_hand = hand
         self.finger_name = check_name("finger", finger, [f.name for f in hand.fingers] + [THUMB])
         self.is_thumb = self.finger_name == THUMB
@@ -216,7 +231,7 @@ class FingerBenchEnv(gym.Env):
         self.hand = hand
         calibration = (calibrate_on_load_cell(hand, rng) if self.randomise
                        else SeaCalibration.nominal(hand.sea, hand.sensor))
-        sim = BulletSim(dt=hand.dt, gravity=self.gravity)
+        sim = BulletSim(dt=hand.dt, gravity=self.gravity, gui=self.render_mode == "human")
         body = sim.load_urdf(URDF_DIR / f"finger_{self.finger_name}.urdf")
         # the (possibly randomised) hand's digit; the bench modules name their joints f_* and t_*
         digit = hand.thumb if self.is_thumb else hand.finger(self.finger_name)
@@ -250,6 +265,7 @@ class FingerBenchEnv(gym.Env):
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
+        check_reset_options(options)  # none: an unknown key is an error, not silently ignored
         super().reset(seed=seed)
         # the scene is rebuilt from the env's generator: same seed -> same unit, noise and placement
         self._build(self.np_random)
@@ -265,7 +281,8 @@ class FingerBenchEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         if self.failure is not None:
             raise RuntimeError(f"the episode was truncated by a simulator failure ({self.failure}); call reset()")
-        duty = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
+        # the envs' one action rule (envs.options): shape (1,), real, finite, then clipped to [-1, 1]
+        duty = float(check_action(action, (1,), ("motor duty",))[0])
         self.module.actuate(duty)
         if self.object is not None:
             self.object.actuate()
@@ -360,6 +377,7 @@ class FingerBenchEnv(gym.Env):
                                            point, pb.LINK_FRAME)
 
     def render(self):
+        """``rgb_array``: the bench's frame (height, width, 3) uint8; ``human``: None (the GUI draws itself)."""
         if self.render_mode != "rgb_array" or self.sim is None:
             return None
         # the camera's up is against gravity so the picture shows the bench as mounted

@@ -27,7 +27,7 @@ from .core import TICK_HZ, check_control_hz
 from .finger_bench import FingerBenchEnv
 from .grasp_forces import break_force, check_hold_tension
 from .objects import CylinderObject, cylinder_centre, material, thumb_cylinder_centre
-from .options import check_flag, check_name
+from .options import check_action, check_flag, check_name, check_reset_options
 
 STIFFNESSES = ("rigid", "soft12", "soft6", "soft3")  # the bench's materials (Table III)
 OBSERVATIONS = ("calibrated", "raw")
@@ -130,7 +130,8 @@ class FingerGraspEnv(FingerBenchEnv):
     (0..2047) and the excursion elements encoder counts, as float32 (the previous action stays a duty).
 
     **Action** ``Box(1,) float32`` in [-1, 1]: the motor duty (+ reels the tendon in = flexes), held for
-    every tick of the step; values outside are clipped, a wrong shape or a NaN/inf raises ``ValueError``.
+    every tick of the step; values outside are clipped, a wrong shape or dtype (strings, objects, bools), ``None``
+or a NaN/inf raises ``ValueError`` (:mod:`envs.options`, the rule of every env).
     With a ``device_controller`` the duty of each tick is the controller's (``controller(reading) ->
     duty``, :class:`FingerTickReading`; its optional ``reset(calibration)`` gets the unit's
     :class:`~envs.actuator.SeaCalibration` at every ``reset``), and the action is its host command.
@@ -165,7 +166,11 @@ class FingerGraspEnv(FingerBenchEnv):
     ``hand``, ``backend``, ``render_mode`` (FingerBench's), ``band`` ((lo, hi) N, 0 < lo < hi < 40),
     ``hold_seconds`` (> 0, default 0.5), ``max_seconds`` (> hold_seconds, default 4.0), ``reward``
     (:class:`RewardWeights`). Invalid options raise at construction (``TypeError`` / ``ValueError``
-    naming the parameter); ``reset`` takes no options.
+    naming the parameter); ``reset`` takes no options (any key is a ``ValueError``). ``hand`` may be given in its
+dict form (``EnvSpec.to_json`` / ``from_json``). ``render_fps`` equals ``control_hz`` (one frame per step);
+``render_mode="human"`` needs a display (FingerBench's rule). Copies and pickles raise ``TypeError``, and a
+fresh or spawned process makes it by the module-prefixed id ``"envs:TendonHand/FingerGrasp-v0"``
+(:class:`~envs.finger_bench.FingerBenchEnv`, **Copies and processes**).
 
     **Measured** (40 seeds per channel, random material, fragility and placement, 2-core machine under
     load): the rule-based baseline (:class:`policies.finger_grasp.RuleBasedFingerGrasp`) succeeds in 40/40
@@ -180,7 +185,8 @@ class FingerGraspEnv(FingerBenchEnv):
     **Version history**: v0 (issue 11): initial release.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+    # render_fps is the control rate (one frame per step): the class value is the default's, the instance's its own
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
 
     def __init__(self, finger: str = "middle", control_hz: int = 50,
                  device_controller: Optional[DeviceController] = None, stiffness: Optional[str] = None,
@@ -239,7 +245,7 @@ class FingerGraspEnv(FingerBenchEnv):
         self.weights = reward
         self.hold_ticks = int(round(self.hold_seconds * TICK_HZ))
         self.max_ticks = int(round(self.max_seconds * TICK_HZ))
-        self._build_spaces(hand)
+        self._build_spaces(self.nominal_hand)  # the bench's checked HandParams (hand may be its dict form)
         n = self.ticks_per_step
         self._codes = np.zeros(n, dtype=np.int64)
         self._counts = np.zeros(n, dtype=np.int64)
@@ -316,8 +322,7 @@ class FingerGraspEnv(FingerBenchEnv):
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
-        if options:
-            raise ValueError(f"reset takes no options, got {sorted(options)}")
+        check_reset_options(options)  # none: an unknown key is an error
         super(FingerBenchEnv, self).reset(seed=seed)  # gym.Env: seeds np_random
         self._build(self.np_random)
         self.object.reset()
@@ -345,14 +350,7 @@ class FingerGraspEnv(FingerBenchEnv):
 
     def check_action(self, action: Any) -> np.ndarray:
         """The action as float32 (1,) clipped to [-1, 1]; ``ValueError`` naming the problem otherwise."""
-        if action is None:
-            raise ValueError("action must be an array of shape (1,) (motor duty), got None")
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (1,):
-            raise ValueError(f"action must have shape (1,) (element 0: motor duty), got {a.shape}")
-        if not math.isfinite(a[0]):
-            raise ValueError(f"action element 0 (motor duty) is {a[0]}: must be finite")
-        return np.clip(a, -1.0, 1.0).astype(np.float32)
+        return check_action(action, (1,), ("motor duty",)).astype(np.float32)  # envs.options' one rule
 
     def step(self, action):
         if self.module is None:
