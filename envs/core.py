@@ -141,7 +141,7 @@ class TendonHandEnv(OwnsBulletSim, gym.Env):
     ``ValueError``); ``hand`` may be a :class:`HandParams` or its dict form (what ``EnvSpec.to_json`` writes,
     :func:`envs.options.check_hand`), so a spec round-trips through JSON. ``render_fps`` is ``control_hz``
     (one frame per step); ``render_mode="human"`` opens PyBullet's GUI and needs an X display (without
-    ``DISPLAY`` the constructor raises ``RuntimeError`` naming it). ``copy``/``deepcopy``/``pickle`` raise
+    ``DISPLAY`` the constructor raises ``ValueError`` naming it). ``copy``/``deepcopy``/``pickle`` raise
     ``TypeError`` (a PyBullet client cannot be duplicated: make a second env with
     ``gym.make(env.spec.id, **env.spec.kwargs)``). In a fresh or spawned process (``AsyncVectorEnv`` with
     ``context="spawn"``, SB3's ``SubprocVecEnv`` with ``start_method="spawn"``) use the module-prefixed id
@@ -171,7 +171,9 @@ class TendonHandEnv(OwnsBulletSim, gym.Env):
         self.routing_friction = check_routing_friction(routing_friction)
         self.bank_backend = check_name("bank_backend", bank_backend, ("c", "python"))
         for name, v in (("ee_speed", ee_speed), ("ee_angular_speed", ee_angular_speed)):
-            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not (math.isfinite(v) and v > 0):
+            if isinstance(v, bool) or not isinstance(v, numbers.Real):  # "0.1" or True: a type error
+                raise TypeError(f"{name} must be a real number (positive, finite), got {v!r}")
+            if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive finite number, got {v!r}")
         self.ee_speed, self.ee_angular_speed = float(ee_speed), float(ee_angular_speed)
         self.render_mode = check_render_mode(render_mode)

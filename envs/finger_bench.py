@@ -132,7 +132,7 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
 
     **Rendering**: ``render_fps`` is 1000 (one step = one 1 ms tick, so a recorded video plays in real time);
     ``render_mode="rgb_array"`` returns TinyRenderer frames headless, ``"human"`` opens PyBullet's GUI (one per
-    process) and needs an X display: without ``DISPLAY`` the constructor raises ``RuntimeError`` naming it.
+    process) and needs an X display: without ``DISPLAY`` the constructor raises ``ValueError`` naming it.
 
     **Copies and processes**: ``copy.copy``, ``copy.deepcopy`` and ``pickle`` raise ``TypeError``
     (:data:`envs.bullet_sim.COPY_MESSAGE`): a PyBullet client cannot be duplicated, so make a second env with

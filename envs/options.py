@@ -81,12 +81,13 @@ def check_reset_options(options: Optional[Mapping[str, Any]], allowed: Sequence[
 
 def check_render_mode(value: object, allowed: Sequence[str] = ("rgb_array", "human")) -> Optional[str]:
     """None, ``"rgb_array"`` (headless TinyRenderer) or ``"human"`` (PyBullet's OpenGL GUI, which needs an X
-    display: ``RuntimeError`` naming ``DISPLAY`` when none is set, rather than PyBullet's crash or hang)."""
+    display: ``ValueError`` naming ``DISPLAY`` when none is set (the value cannot be honoured on this machine),
+    rather than PyBullet's failure at the first reset)."""
     if value is None:
         return None
     check_name("render_mode", value, allowed)
     if value == "human" and not os.environ.get("DISPLAY"):
-        raise RuntimeError("render_mode='human' opens PyBullet's GUI, which needs an X display, but DISPLAY is "
+        raise ValueError("render_mode='human' opens PyBullet's GUI, which needs an X display, but DISPLAY is "
                            "not set: set DISPLAY (e.g. run under xvfb-run or ssh -X), or use "
                            "render_mode='rgb_array' for headless frames")
     return value

@@ -178,7 +178,7 @@ def test_render_fps_is_the_control_rate(env):
 def test_human_render_without_display_names_display(monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     for env_id in envs.ENV_IDS:
-        with pytest.raises(RuntimeError, match="DISPLAY"):
+        with pytest.raises(ValueError, match="DISPLAY"):
             _make(env_id, render_mode="human")
 
 
@@ -224,3 +224,26 @@ def test_sb3_subproc_vec_env_spawn_with_prefixed_id():
         assert [i["tick"] for i in info] == [60, 60]  # 3 steps of 20 ticks at 50 Hz, in each worker
     finally:
         vec.close()
+
+
+ENV_SPECIFIC_BAD_OPTIONS = {
+    "TendonHand/FingerBench-v1": [(dict(finger=3), TypeError, "finger must be a str"),
+                                  (dict(orientation=[0, 0, 0, 2]), ValueError, "unit norm"),
+                                  (dict(backend="fast"), ValueError, r"backend must be one of \['c', 'python'\]")],
+    "TendonHand/HandGrasp-v0": [(dict(ee_speed="0.1"), TypeError, "ee_speed must be a real number"),
+                                (dict(ee_speed=-0.1), ValueError, "ee_speed must be a positive"),
+                                (dict(control_hz=50.0), TypeError, "control_hz must be an int dividing 1000"),
+                                (dict(control_hz=3), ValueError, "control_hz must divide 1000"),
+                                (dict(device_controller=3), TypeError, "device_controller must be callable")],
+    "TendonHand/BlindGrasp-v0": [(dict(random_yaw="False"), TypeError, "random_yaw must be a bool")],
+    "TendonHand/FingerGrasp-v0": [(dict(fragile=1), TypeError, r"fragile must be a bool, one of \[True, False\]"),
+                                  (dict(placement=1.5), ValueError, r"placement must lie in \[0, 1\]"),
+                                  (dict(history=1.5), TypeError, "history must be an int")],
+}
+
+
+@pytest.mark.parametrize("env_id", sorted(ENV_SPECIFIC_BAD_OPTIONS))
+def test_env_specific_bad_options_refused_at_construction(env_id):
+    for kwargs, exc, pattern in ENV_SPECIFIC_BAD_OPTIONS[env_id]:
+        with pytest.raises(exc, match=pattern):
+            _make(env_id, **kwargs)
