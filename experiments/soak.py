@@ -147,9 +147,17 @@ def main(argv: Optional[Sequence[str]] = None) -> Dict[str, Any]:
         order = sorted(args.envs, key=lambda e: not is_hand_env(e))
         futures = {pool.submit(_run_one, e, args.steps, args.cycles, args.seed): e for e in order}
         remaining = set(futures)
+        total, ticks_done, logged = 2 * args.steps * len(args.envs), 0, 0
         while remaining:
             while not queue.empty():
-                bar.update(queue.get())
+                n = queue.get()
+                bar.update(n)
+                ticks_done += n
+            if bar.disable and ticks_done >= logged + 0.05 * total:
+                # without a terminal (a background run's log file): a progress line every 5 %
+                logged = ticks_done
+                print(f"soak: {ticks_done}/{total} ticks ({100 * ticks_done / total:.0f} %), "
+                      f"{time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
             finished = [f for f in remaining if f.done()]
             for f in finished:
                 remaining.discard(f)
