@@ -106,12 +106,14 @@ def _check_step(env, obs, reward, info, bounds, tally: _Tally, where: str) -> No
             tally.add("box", f"{where}: body {i} at {np.round(p, 3).tolist()} m outside the scene box")
 
 
-def soak_env(env_id: str, ticks: int, seed: int = 0, progress: Progress = None) -> Dict[str, Any]:
+def soak_env(env_id: str, ticks: int, seed: int = 0, progress: Progress = None,
+             checkpoint: Optional[Callable[[Dict[str, Any]], None]] = None) -> Dict[str, Any]:
     """Soak ``env_id`` for ``ticks`` physics ticks per mode (random and rule-based); see the module docstring.
 
     Returns a JSON-able dict: ``ticks`` / ``episodes`` / ``steps`` per mode, ``wall_s``, ``violations``
     (counts per kind), ``examples``, ``peak_rates`` [rad/s], ``bounds``, ``rss_kib`` (start, warm-up, end,
-    max), ``rss_growth`` (end over warm-up - 1), ``rss_samples`` ((ticks, KiB) pairs)."""
+    max), ``rss_growth`` (end over warm-up - 1), ``rss_samples`` ((ticks, KiB) pairs). ``checkpoint`` gets the
+    same dict so far (``partial`` True) at every RSS sample, so that an interrupted soak leaves its figures."""
     name = short_name(env_id)
     bounds = soak_bounds(is_hand_env(env_id))
     drivers = {m: make_driver(env_id, m, seed + k) for k, m in enumerate(MODES)}
@@ -144,6 +146,9 @@ def soak_env(env_id: str, ticks: int, seed: int = 0, progress: Progress = None) 
                 if warm_rss is None and total >= WARMUP * 2 * ticks:
                     warm_rss = samples[-1][1]
                 next_sample += every
+                if checkpoint is not None:
+                    checkpoint(_result(env_id, done, episodes, steps, time.perf_counter() - t0, tally, bounds,
+                                       rss_start, warm_rss, samples[-1][1], samples, partial=True))
             if progress is not None and total - reported >= 10_000:
                 progress(name, total - reported)
                 reported = total
@@ -159,15 +164,22 @@ def soak_env(env_id: str, ticks: int, seed: int = 0, progress: Progress = None) 
     total = done["random"] + done["rule"]
     if progress is not None and total > reported:
         progress(name, total - reported)
+    return _result(env_id, done, episodes, steps, wall, tally, bounds, rss_start, warm_rss, rss_end, samples)
+
+
+def _result(env_id: str, done, episodes, steps, wall: float, tally: _Tally, bounds, rss_start: int,
+            warm_rss: Optional[int], rss_end: int, samples: List[List[int]], partial: bool = False) -> Dict[str, Any]:
+    """:func:`soak_env`'s JSON-able result (``partial``: a checkpoint of a run still going)."""
     warm_rss = warm_rss if warm_rss is not None else samples[0][1]
-    return {"env": env_id, "ticks": done, "episodes": episodes, "steps": steps, "wall_s": wall,
-            "ticks_per_s": total / wall, "violations": tally.counts, "examples": tally.examples,
-            "peak_rates": tally.peak,
+    total = sum(done.values())
+    return {"env": env_id, "partial": partial, "ticks": dict(done), "episodes": dict(episodes), "steps": dict(steps),
+            "wall_s": wall, "ticks_per_s": total / max(wall, 1e-9), "violations": dict(tally.counts),
+            "examples": {k: list(v) for k, v in tally.examples.items()}, "peak_rates": dict(tally.peak),
             "bounds": {"tendon_speed": bounds.tendon_speed, "r_min": bounds.r_min,
                        "arm_speed": bounds.arm_speed, "box": bounds.box},
             "rss_kib": {"start": rss_start, "warmup": warm_rss, "end": rss_end,
                         "max": max(s[1] for s in samples)},
-            "rss_growth": rss_end / warm_rss - 1.0, "rss_samples": samples}
+            "rss_growth": rss_end / warm_rss - 1.0, "rss_samples": [list(x) for x in samples]}
 
 
 def cycle_env(env_id: str, cycles: int, seed: int = 0) -> Dict[str, Any]:

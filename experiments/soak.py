@@ -15,7 +15,8 @@ open (target 0) and RSS growth over them (target <= 5 %).
 default, no memory verdict (memory is the soak's figure, not a test's).
 
 Writes ``summary.json`` and ``report.md`` in ``--out`` (default ``out/soak``; rewritten as each env
-finishes, so an interrupted soak leaves the finished envs' figures).
+finishes); a running env checkpoints its figures so far to ``partial/<env>.json`` at every RSS sample (2 % of
+its ticks), so an interrupted soak leaves them.
 """
 
 from __future__ import annotations
@@ -55,7 +56,7 @@ def _init_worker(queue: Any, quiet: bool) -> None:
         os.dup2(null, 2)
 
 
-def _run_one(env_id: str, ticks: int, cycles: int, seed: int) -> Dict[str, Any]:
+def _run_one(env_id: str, ticks: int, cycles: int, seed: int, out: Path) -> Dict[str, Any]:
     """Soak then cycle one env (in a worker). Torch is not imported (it would add ~170 MiB to the env's RSS);
     should a controller import it, it runs on one thread (``OMP_NUM_THREADS`` set by the initializer)."""
     from ._soak_worker import cycle_env, soak_env
@@ -64,9 +65,16 @@ def _run_one(env_id: str, ticks: int, cycles: int, seed: int) -> Dict[str, Any]:
         if _queue is not None:
             _queue.put(n)
 
-    out = soak_env(env_id, ticks, seed=seed, progress=progress)
-    out["cycles"] = cycle_env(env_id, cycles, seed=seed)
-    return out
+    partial = out / "partial" / f"{env_id.replace('/', '_')}.json"
+    partial.parent.mkdir(parents=True, exist_ok=True)
+
+    def checkpoint(result: Dict[str, Any]) -> None:
+        partial.write_text(json.dumps(result, indent=1))
+
+    result = soak_env(env_id, ticks, seed=seed, progress=progress, checkpoint=checkpoint)
+    result["cycles"] = cycle_env(env_id, cycles, seed=seed)
+    partial.unlink()
+    return result
 
 
 def verdict(r: Dict[str, Any], quick: bool) -> Dict[str, bool]:
@@ -145,7 +153,7 @@ def main(argv: Optional[Sequence[str]] = None) -> Dict[str, Any]:
         # max_tasks_per_child=1: a fresh process per env, so one env's memory never shows in another's RSS
         # the hand envs first: the slowest per tick, so the two workers finish close together
         order = sorted(args.envs, key=lambda e: not is_hand_env(e))
-        futures = {pool.submit(_run_one, e, args.steps, args.cycles, args.seed): e for e in order}
+        futures = {pool.submit(_run_one, e, args.steps, args.cycles, args.seed, args.out): e for e in order}
         remaining = set(futures)
         total, ticks_done, logged = 2 * args.steps * len(args.envs), 0, 0
         while remaining:
