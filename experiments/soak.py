@@ -2,6 +2,7 @@
 actions and again with its rule-based controller, then create/reset/close cycles.
 
     python -m experiments.soak [--quick] [--out DIR] [--envs ID ...] [--steps N] [--cycles N] [--workers N]
+    python -m experiments.soak --report-only --out DIR   # a running or interrupted soak's figures so far
 
 Per env, in its own worker process (at most 2, ``nice``), so that the resident memory is the env's own
 (:mod:`experiments._soak_worker`): the checks after every env step (no NaN/inf in the observation, the reward
@@ -95,11 +96,13 @@ def report_md(results: List[Dict[str, Any]], quick: bool, wall: float, pending: 
              "cycle RSS growth |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
-        k, e, rss, c = r["ticks"], r["episodes"], r["rss_kib"], r["cycles"]
+        k, e, rss = r["ticks"], r["episodes"], r["rss_kib"]
+        # a checkpoint of a run still going has no cycles yet
+        c = r.get("cycles") or {"cycles": "-", "open_connections": "-", "rss_growth": float("nan")}
         viol = sum(r["violations"].values())
         viol_s = "0" if viol == 0 else ", ".join(f"{n} {v}" for n, v in r["violations"].items() if v)
         lines.append(
-            f"| {r['env']} | {k['random']} / {k['rule']} | {e['random']} / {e['rule']} | {r['wall_s']:.0f} | "
+            f"| {r['env']}{' (partial)' if r.get('partial') else ''} | {k['random']} / {k['rule']} | {e['random']} / {e['rule']} | {r['wall_s']:.0f} | "
             f"{r['ticks_per_s']:.0f} | {viol_s} | {r['peak_rates']['tendon_speed']:.2f} / "
             f"{r['bounds']['tendon_speed']:.2f} | {r['peak_rates']['arm_speed']:.2f} | "
             f"{rss['start'] / 1024:.0f} / {rss['warmup'] / 1024:.0f} / {rss['end'] / 1024:.0f} | "
@@ -124,6 +127,17 @@ def _write(out: Path, results: List[Dict[str, Any]], args: argparse.Namespace, w
     (out / "report.md").write_text(report_md(results, args.quick, wall, pending))
 
 
+def partial_report(out: Path) -> str:
+    """The report of a soak in ``out`` so far: its finished envs (``summary.json``) and the checkpoints of the
+    envs still running or interrupted (``partial/*.json``)."""
+    summary = json.loads((out / "summary.json").read_text()) if (out / "summary.json").exists() else {"envs": {}}
+    results = list(summary["envs"].values())
+    results += [json.loads(f.read_text()) for f in sorted((out / "partial").glob("*.json"))]
+    pending = [r["env"] for r in results if r.get("partial")]
+    return report_md(sorted(results, key=lambda r: r["env"]), bool(summary.get("quick", False)),
+                     float(summary.get("wall_s", max((r["wall_s"] for r in results), default=0.0))), pending)
+
+
 def main(argv: Optional[Sequence[str]] = None) -> Dict[str, Any]:
     """Run the soak; returns the summary (also written to ``--out``)."""
     import envs
@@ -136,7 +150,12 @@ def main(argv: Optional[Sequence[str]] = None) -> Dict[str, Any]:
     p.add_argument("--cycles", type=int, default=None, help="make/reset/close cycles per env")
     p.add_argument("--workers", type=int, default=2, choices=(1, 2))
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--report-only", action="store_true",
+                   help="print the report of the soak in --out so far (finished envs and checkpoints); run nothing")
     args = p.parse_args(argv)
+    if args.report_only:
+        print(partial_report(args.out))
+        return {}
     args.steps = args.steps or (QUICK_TICKS if args.quick else FULL_TICKS)
     args.cycles = args.cycles or (QUICK_CYCLES if args.quick else FULL_CYCLES)
     ctx = get_context("spawn")  # a fresh interpreter per worker: its RSS is the env's alone
