@@ -247,3 +247,14 @@ def test_env_specific_bad_options_refused_at_construction(env_id):
     for kwargs, exc, pattern in ENV_SPECIFIC_BAD_OPTIONS[env_id]:
         with pytest.raises(exc, match=pattern):
             _make(env_id, **kwargs)
+
+
+@pytest.mark.parametrize("env_id,kw,exc,match", [
+    ("TendonHand/HandGrasp-v0", {"objects": 5}, TypeError, "objects must be 'all', a set"),
+    ("TendonHand/HandGrasp-v0", {"objects": []}, ValueError, "must not be empty"),
+    ("TendonHand/HandGrasp-v0", {"objects": ["no_such_object"]}, ValueError, "unknown object"),
+    ("TendonHand/BlindGrasp-v0", {"random_yaw": "False"}, TypeError, r"one of \[True, False\]"),
+])
+def test_task_options_fail_at_construction_naming_what_they_accept(env_id, kw, exc, match):
+    with pytest.raises(exc, match=match):
+        gym.make(env_id, **kw)

@@ -57,7 +57,7 @@ class BlindGraspTask(HandGraspTask):
         if not isinstance(area, SearchArea):
             raise TypeError(f"area must be a hand_urdf.grasp_geometry.SearchArea, got {type(area).__name__}")
         if not isinstance(random_yaw, bool):
-            raise TypeError(f"random_yaw must be a bool, got {random_yaw!r}")
+            raise TypeError(f"random_yaw must be a bool (one of [True, False]), got {random_yaw!r}")
         super().__init__(objects, jitter=0.0, approach_gap=0.008, object_xy=area.centre)
         self.area = area
         self.random_yaw = random_yaw

@@ -38,7 +38,7 @@ limit.
 from __future__ import annotations
 
 import math
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
 import pybullet as pb
@@ -86,6 +86,9 @@ class HandGraspTask:
                 raise ValueError(f"objects must be 'all', a set {list(SETS)}, an entry name or a list of entry "
                                  f"names, got {objects!r}")
         else:
+            if not isinstance(objects, Iterable):
+                raise TypeError(f"objects must be 'all', a set {list(SETS)}, an entry name or a list of entry "
+                                f"names, got {objects!r}")
             names = list(objects)
             if not names:
                 raise ValueError("objects must not be empty")
