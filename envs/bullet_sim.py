@@ -63,7 +63,7 @@ class OwnsBulletSim:
         raise TypeError(COPY_MESSAGE)
 
 
-class BulletSim:
+class BulletSim(OwnsBulletSim):
     """A PyBullet world stepping at ``dt`` seconds: headless (DIRECT), or PyBullet's OpenGL window with
     ``gui=True`` (one per process, PyBullet's limit; the caller checks that a display exists)."""
 
@@ -77,15 +77,7 @@ class BulletSim:
                                               deterministicOverlappingPairs=1)
         self.set_gravity(gravity)
 
-    def __reduce_ex__(self, protocol: object) -> Any:
-        # pickle, copy.copy and copy.deepcopy all come here: refuse (module docstring, "Copies and pickles")
-        raise TypeError(COPY_MESSAGE)
-
-    def __deepcopy__(self, memo: dict) -> Any:
-        raise TypeError(COPY_MESSAGE)
-
-    def __copy__(self) -> Any:
-        raise TypeError(COPY_MESSAGE)
+    # copies and pickles refused by OwnsBulletSim (module docstring, "Copies and pickles")
 
     def set_gravity(self, gravity: Sequence[float]) -> None:
         self.gravity = tuple(float(g) for g in gravity)

@@ -36,6 +36,7 @@ from typing import Any, Dict, List, Optional, Sequence
 
 from experiments._train_config import ALGOS, TrainConfig, load_config
 from experiments._train_export import export_run, plot_curve, save_normalization
+from policies.learned import algo_class  # noqa: F401  (experiments.train.algo_class, as before)
 
 EVAL_SEED_OFFSET = 10_000
 # envs whose info carries is_success at the episode's end (the Monitor records it; the benches have none)
@@ -90,20 +91,6 @@ def registered_id(env_id: str) -> str:
 def spawnable_id(env_id: str) -> str:
     """The module-prefixed id that a fresh (spawned) process can make: ``envs:TendonHand/...``."""
     return env_id if ":" in env_id else f"envs:{env_id}"
-
-
-def algo_class(algo: str) -> Any:
-    """The SB3 / sb3-contrib class of ``algo`` (``ppo``, ``sac``, ``recurrent_ppo``)."""
-    if algo == "ppo":
-        from stable_baselines3 import PPO
-        return PPO
-    if algo == "sac":
-        from stable_baselines3 import SAC
-        return SAC
-    if algo == "recurrent_ppo":
-        from sb3_contrib import RecurrentPPO
-        return RecurrentPPO
-    raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
 
 
 def _make_envs(cfg: TrainConfig, n_envs: int, seed: int, monitor_dir: Optional[Path], vec_env: str = "subproc") -> Any:

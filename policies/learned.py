@@ -43,7 +43,12 @@ class ModelDirError(RuntimeError):
     """A model folder that cannot be loaded: a file missing or unreadable (the message names it)."""
 
 
-def _algo_class(algo: str) -> Any:
+ALGOS = ("ppo", "sac", "recurrent_ppo")
+
+
+def algo_class(algo: str) -> Any:
+    """The SB3 / sb3-contrib class of ``algo`` (one of :data:`ALGOS`), imported on first use;
+    ``ValueError`` for another name. The trainer (``experiments.train``) uses it too."""
     if algo == "ppo":
         from stable_baselines3 import PPO
         return PPO
@@ -53,7 +58,7 @@ def _algo_class(algo: str) -> Any:
     if algo == "recurrent_ppo":
         from sb3_contrib import RecurrentPPO
         return RecurrentPPO
-    raise ModelDirError(f"config.json names algo {algo!r}; known: ppo, sac, recurrent_ppo")
+    raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
 
 
 def available(models_dir: Path = MODELS_DIR) -> List[str]:
@@ -186,7 +191,10 @@ def load(name: Union[str, Path], models_dir: Path = MODELS_DIR) -> LearnedPolicy
     for key in ("algo", "env_id"):
         if key not in config:
             raise ModelDirError(f"{directory / 'config.json'} has no {key!r}")
-    cls = _algo_class(config["algo"])
+    try:
+        cls = algo_class(config["algo"])
+    except ValueError:
+        raise ModelDirError(f"config.json names algo {config['algo']!r}; known: {', '.join(ALGOS)}") from None
     try:
         model = cls.load(str(directory / "model.zip"), device="cpu", custom_objects=_CUSTOM_OBJECTS)
     except Exception as err:  # a truncated zip, a wrong algorithm, an incompatible version: say which file
