@@ -2,9 +2,14 @@
 # The whole test suite: set up ./.venv, then run pytest on two workers.
 set -euo pipefail
 source "$(dirname "$0")/_setup_venv.sh"
-# firmware: the Cortex-M7 cross compiler and valgrind (instruction counts), installed when missing
-command -v arm-none-eabi-gcc >/dev/null || (apt-get update && apt-get install -y gcc-arm-none-eabi)
-command -v valgrind >/dev/null || (apt-get update && apt-get install -y valgrind)
+# firmware: the Cortex-M7 cross compiler, valgrind (instruction counts), clang (the second compiler's libc-free
+# gate and libFuzzer) and QEMU (the Cortex-M7 core on the mps2-an500 board), installed when missing
+missing=""
+command -v arm-none-eabi-gcc >/dev/null || missing="$missing gcc-arm-none-eabi"
+command -v valgrind >/dev/null || missing="$missing valgrind"
+command -v clang >/dev/null || missing="$missing clang"
+command -v qemu-system-arm >/dev/null || missing="$missing qemu-system-arm"
+if [ -n "$missing" ]; then apt-get update && apt-get install -y --no-install-recommends $missing; fi
 make -s -C firmware_port target BUILD="$(mktemp -d)"
 # the optional Ray extra (tests/test_backend.py's Ray test), installed when missing or not at setup.py's pin
 python - <<'EOF' 2>/dev/null || python -m pip install --quiet --no-build-isolation -e ".[ray]"
