@@ -256,12 +256,18 @@ class SoftContact:
         c = sim.client
         self._dynamic = c.getDynamicsInfo(body, -1)[0] > 0.0
         self._stick: Dict[Tuple[int, int], Tuple[float, float, float]] = {}  # stick-spring stretch [m]
-        self.contacts: Dict[Tuple[int, int], ContactState] = {}
+        # per contact after this tick's update, as plain floats: (indentation [m], normal force [N], tangential
+        # force (3,) [N], normal (3,), point (3,) [m], sliding); :attr:`contacts` builds the ContactState objects
+        # from it only when read (three numpy arrays per contact per tick cost more than the contact's algebra)
+        self._state: Dict[Tuple[int, int], tuple] = {}
+        self._contacts: Optional[Dict[Tuple[int, int], ContactState]] = {}
         # pad links: (body, pad link) -> (parent link, series table: total approach -> (force, object share))
         # (the tables also as lists for _interp, the hot path's np.interp)
         self._pads: Dict[Tuple[int, int], Tuple[int, np.ndarray, np.ndarray, np.ndarray, list, list, list]] = {}
-        # per contact: the force on the pressing link (3,) [N] and its point (3,) [m], as floats for apply()
-        self._wrenches: Dict[Tuple[int, int], Tuple[Tuple[float, float, float], Tuple[float, float, float]]] = {}
+        # per contact: the force on the pressing link (3,) [N], its point (3,) [m] and the link that takes it
+        # (the pad's parent for a pad link), as floats for apply()
+        self._wrenches: Dict[Tuple[int, int], Tuple[Tuple[float, float, float], Tuple[float, float, float], int]] = {}
+        self._closest: Optional[functools.partial] = None  # getClosestPoints bound to this object and margin
         self._fresh = False
 
     def add_toucher(self, body: int, pad_stiffness: Optional[float] = None) -> None:
@@ -290,9 +296,19 @@ class SoftContact:
 
     def reset(self) -> None:
         self._stick.clear()
-        self.contacts.clear()
+        self._state.clear()
+        self._contacts = {}
         self._wrenches.clear()
         self._fresh = False
+
+    @property
+    def contacts(self) -> Dict[Tuple[int, int], ContactState]:
+        """This tick's contacts by (pressing body, link), in the order :meth:`update` found them (built on
+        first read after each update; the hot path's own readers use the float form)."""
+        if self._contacts is None:
+            self._contacts = {key: ContactState(d, fn, np.array(ft), np.array(n), np.array(p), sliding)
+                              for key, (d, fn, ft, n, p, sliding) in self._state.items()}
+        return self._contacts
 
     def _link_motion(self, body: int, links: Iterable[int]) -> Dict[int, tuple]:
         """(position (3,) [m], linear (3,) [m/s], angular velocity (3,) [rad/s]) of each link of ``body``
@@ -328,8 +344,11 @@ class SoftContact:
         dt = self.sim.dt
         k_stick, c_stick, mu, damping = mat.stick_stiffness, mat.stick_damping, mat.friction, mat.damping
         seen, wrenches = {}, {}
-        closest = functools.partial(pb.getClosestPoints, bodyB=self.body, distance=self.margin,
-                                    physicsClientId=c._client)  # no BulletClient wrapper per call
+        closest = self._closest
+        if closest is None or closest.keywords["distance"] != self.margin:  # built once (margin is public)
+            closest = self._closest = functools.partial(pb.getClosestPoints, bodyB=self.body, distance=self.margin,
+                                                        physicsClientId=c._client)  # no BulletClient wrapper
+        ramp_length, pads, stick = self.damping_ramp, self._pads, self._stick
         for toucher in self.touchers:
             deepest: Dict[int, tuple] = {}
             for cp in closest(bodyA=toucher):
@@ -343,24 +362,33 @@ class SoftContact:
                 obj_motion = self._link_motion(self.body, [cp[4] for _, cp in hits])
             for link, cp in hits:
                 d = -cp[8]
-                nx, ny, nz = (float(x) for x in cp[7])
+                nx, ny, nz = cp[7]  # pybullet's tuple of Python floats
                 a, b = cp[5], cp[6]
                 p = (0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2]))
-                vx, vy, vz = self._point_velocity(motion[link], p)
+                # v + w x r of the point on the link (and minus the object's, when it moves), inlined
+                # _point_velocity: np.cross's products and differences in its order
+                pos, lin, ang = motion[link]
+                rx, ry, rz = p[0] - pos[0], p[1] - pos[1], p[2] - pos[2]
+                vx, vy, vz = (lin[0] + (ang[1] * rz - ang[2] * ry), lin[1] + (ang[2] * rx - ang[0] * rz),
+                              lin[2] + (ang[0] * ry - ang[1] * rx))
                 if self._dynamic:
                     ox, oy, oz = self._point_velocity(obj_motion[cp[4]], p)
                     vx, vy, vz = vx - ox, vy - oy, vz - oz
                 vn = vx * nx + vy * ny + vz * nz
-                ramp = min(1.0, d / self.damping_ramp)
-                pad = self._pads.get((toucher, link))
+                ramp = d / ramp_length
+                if not ramp < 1.0:  # min(1.0, ramp), NaN included
+                    ramp = 1.0
+                key = (toucher, link)
+                pad = pads.get(key)
                 if pad is None:
                     f_el, share = law.force(d), d
                 else:  # pad and object in series: the object takes its share of the approach
                     f_el, share = _interp(d, pad[4], pad[5]), _interp(d, pad[4], pad[6])
-                fn = max(0.0, f_el - damping * vn * ramp)
+                fn = f_el - damping * vn * ramp
+                if not fn > 0.0:  # max(0.0, fn): 0.0 for a negative, -0.0 or NaN value
+                    fn = 0.0
                 vtx, vty, vtz = vx - vn * nx, vy - vn * ny, vz - vn * nz
-                key = (toucher, link)
-                sx, sy, sz = self._stick.get(key, (0.0, 0.0, 0.0))
+                sx, sy, sz = stick.get(key, (0.0, 0.0, 0.0))
                 sn = sx * nx + sy * ny + sz * nz
                 sx, sy, sz = sx - sn * nx + vtx * dt, sy - sn * ny + vty * dt, sz - sn * nz + vtz * dt
                 fx, fy, fz = -k_stick * sx - c_stick * vtx, -k_stick * sy - c_stick * vty, -k_stick * sz - c_stick * vtz
@@ -372,14 +400,15 @@ class SoftContact:
                         r = limit / mag
                         fx, fy, fz = fx * r, fy * r, fz * r
                     sx, sy, sz = -fx / k_stick, -fy / k_stick, -fz / k_stick
-                self._stick[key] = (sx, sy, sz)
-                seen[key] = ContactState(share, fn, np.array((fx, fy, fz)), np.array((nx, ny, nz)), np.array(p),
-                                         sliding)
-                wrenches[key] = ((fn * nx + fx, fn * ny + fy, fn * nz + fz), p)
+                stick[key] = (sx, sy, sz)
+                seen[key] = (share, fn, (fx, fy, fz), (nx, ny, nz), p, sliding)
+                # the force on the pressing link, its point, and the link it goes to (a pad's parent phalanx)
+                wrenches[key] = ((fn * nx + fx, fn * ny + fy, fn * nz + fz), p, link if pad is None else pad[0])
         for key in list(self._stick):
             if key not in seen:
                 del self._stick[key]
-        self.contacts = seen
+        self._state = seen
+        self._contacts = None  # rebuilt from _state if read
         self._wrenches = wrenches
         self._fresh = True
 
@@ -387,9 +416,7 @@ class SoftContact:
         if not self._fresh:
             self.update()
         cid = self.sim.client._client
-        for (toucher, link), (f, point) in self._wrenches.items():  # normal_force * normal + tangential_force
-            pad = self._pads.get((toucher, link))
-            target = link if pad is None else pad[0]
+        for (toucher, _), (f, point, target) in self._wrenches.items():  # normal_force * normal + tangential
             pb.applyExternalForce(toucher, target, f, point, pb.WORLD_FRAME, physicsClientId=cid)
             if self._dynamic:
                 pb.applyExternalForce(self.body, -1, (-f[0], -f[1], -f[2]), point, pb.WORLD_FRAME,
@@ -397,12 +424,15 @@ class SoftContact:
         self._fresh = False
 
     def normal_forces(self, body: int, links: Iterable[int]) -> float:
+        """Sum of this tick's normal forces [N] between ``body``'s ``links`` and the object (the contacts'
+        order, as ``sum`` over :attr:`contacts` gives it)."""
         links = set(links)
-        return sum(cs.normal_force for (b, l), cs in self.contacts.items() if b == body and l in links)
+        return sum(st[1] for (b, l), st in self._state.items() if b == body and l in links)
 
     @property
     def max_indentation(self) -> float:
-        return max((cs.indentation for cs in self.contacts.values()), default=0.0)
+        """Largest local indentation [m] of this tick's contacts (0 without contact)."""
+        return max((st[0] for st in self._state.values()), default=0.0)
 
 
 class SoftObject:

@@ -1,0 +1,115 @@
+"""``experiments.bench``'s hot-path section (issue 12 item 7): where ``env.step`` spends its time, and the
+before/after of what was fixed, measured in one run.
+
+* **Profile**: pyinstrument (sampling every 0.2 ms) over the rule-driven FingerGrasp and HandGrasp scenes
+  (:mod:`experiments._bench_drivers`), only ``env.step`` calls: the inclusive share of the step of each
+  named part (the soft contact's update, apply and force readers; the tendon layer; ``stepSimulation``; the
+  task's readers) and the functions with the most self time.
+* **Before/after**: the soft contact's hot path as it was (:mod:`experiments._bench_legacy`, swapped in after
+  every reset) against the current :class:`envs.objects.SoftContact`, per repeat alternating which runs
+  first, the same seeds; reported as the ratio legacy / current of thread CPU time per tick (min and median
+  over the repeats) and whether every observation of both runs is bit for bit the same (a digest of all of
+  them).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Dict, List, Sequence, Tuple
+
+from ._bench_drivers import make_scene, soft_object
+from ._bench_legacy import use_legacy
+from ._bench_run import run_ticks, stats
+
+# profile parts: label -> (function name, file name suffix); inclusive time of every frame that matches
+NAMED_PARTS: Dict[str, Tuple[str, str]] = {
+    "soft_contact_update": ("update", "objects.py"),
+    "soft_contact_apply": ("apply", "objects.py"),
+    "soft_contact_readers": ("contact_forces", "objects.py"),
+    "step_simulation": ("step", "bullet_sim.py"),
+    "tendon_layer_actuate": ("actuate", "tendon_bank.py"),
+    "tendon_layer_sense": ("sense", "tendon_bank.py"),
+    "hand_actuate": ("actuate", "hand.py"),
+    "hand_sense": ("sense", "hand.py"),
+    "ik": ("set_ee_target", "arm.py"),
+    "device_controller": ("__call__", "finger_grasp.py"),
+}
+
+
+def _walk(frame, visit) -> None:
+    visit(frame)
+    for ch in frame.children:
+        _walk(ch, visit)
+
+
+def _outermost(frame, name: str, suffix: str) -> float:
+    """Inclusive time [s] of the outermost frames matching (name, file suffix) under ``frame``."""
+    if frame.function == name and (frame.file_path or "").endswith(suffix):
+        return frame.time
+    return sum(_outermost(ch, name, suffix) for ch in frame.children)
+
+
+def profile_scene(name: str, ticks: int, seed: int = 0) -> Dict[str, Any]:
+    """pyinstrument profile of ``ticks`` ticks of ``env.step`` in scene ``name``: the step's total [s], each
+    named part's share [%] and the 8 functions with the most self time [% of the step]."""
+    from pyinstrument import Profiler
+
+    driver = make_scene(name)
+    driver.env.reset(seed=seed)
+    prof = Profiler(interval=0.0002)
+    u = driver.env.unwrapped
+    step = driver.env.step
+
+    def profiled(a):
+        prof.start()
+        try:
+            return step(a)
+        finally:
+            prof.stop()
+
+    driver.env.step = profiled  # type: ignore[method-assign]  (only the step calls are sampled)
+    res = run_ticks(driver, ticks, seed)
+    driver.env.close()
+    root = prof.last_session.root_frame() if prof.last_session is not None else None
+    if root is None:
+        return {"scene": name, "ticks": res.ticks, "step_s": 0.0, "parts_percent": {}, "top_self_percent": []}
+    total = root.time
+    parts = {k: 100.0 * _outermost(root, fn, suf) / total for k, (fn, suf) in NAMED_PARTS.items()}
+    parts = {k: v for k, v in parts.items() if v > 0.0}
+    selfs: Dict[str, float] = {}
+
+    def visit(f) -> None:
+        if f.is_synthetic:  # pyinstrument's "[self]" leaves repeat their parent's self time
+            return
+        key = f"{f.function} ({(f.file_path or '?').split('/')[-1]})"
+        selfs[key] = selfs.get(key, 0.0) + f.total_self_time
+
+    _walk(root, visit)
+    top = sorted(selfs.items(), key=lambda kv: -kv[1])[:8]
+    del u
+    return {"scene": name, "ticks": res.ticks, "step_s": float(total),
+            "parts_percent": parts, "top_self_percent": [[k, 100.0 * v / total] for k, v in top]}
+
+
+def compare_soft_contact(name: str, ticks: int, repeats: int, seed: int = 0) -> Dict[str, Any]:
+    """Legacy against current soft contact in scene ``name`` (module docstring): us per tick of each, the
+    per-repeat ratio legacy / current (min, median) and the bit-identity of the observations."""
+    cur, old = make_scene(name), make_scene(name)
+    us: Dict[str, List[float]] = {"current": [], "legacy": []}
+    ratios, same = [], True
+    for r in range(repeats):
+        order: Sequence[str] = ("current", "legacy") if r % 2 == 0 else ("legacy", "current")
+        got = {}
+        for which in order:
+            if which == "current":
+                got[which] = run_ticks(cur, ticks, seed)
+            else:
+                got[which] = run_ticks(old, ticks, seed, after_reset=lambda u: use_legacy(soft_object(u)))
+            us[which].append(got[which].step_s / got[which].ticks * 1e6)
+        ratios.append(got["legacy"].step_s / got["current"].step_s)
+        same = same and got["legacy"].digest == got["current"].digest and got["legacy"].ticks == got["current"].ticks
+    swapped = use_legacy(soft_object(old.env.unwrapped))
+    cur.env.close()
+    old.env.close()
+    return {"scene": name, "ticks": ticks, "repeats": repeats, "soft_object": swapped,
+            "us_per_tick": {k: stats(v) for k, v in us.items()}, "legacy_over_current": stats(ratios),
+            "bit_identical": bool(same)}
