@@ -46,12 +46,12 @@ typedef struct { int32_t window; int32_t type_delay; float r_prox; float r_dist;
 typedef struct { float x_pc; float t_pc; float x_dc; float t_dc; float q1; float q2; float k_rel;
     float max_local_slope; int32_t grasp; int32_t rigid; float hold_baseline; float rmse; float local_slope;
     float global_slope; } psf_est_t;
-typedef struct { int32_t tick; psf_event_t event; } psf_evrec_t;
+typedef struct { uint32_t tick; psf_event_t event; } psf_evrec_t;
 typedef struct { float duty; psf_state_t state; uint32_t n_events; psf_evrec_t events[...]; ...; } psf_tick_out_t;
 typedef struct { psf_state_t state; psf_est_t est; int32_t n; int32_t head; ...; } psf_finger_t;
 typedef struct { const psf_tables_t *tab[5]; const psf_thresholds_t *th; float cal_slope[5];
     float cal_intercept[5]; float metres_per_count; float cmc_gain; float cmc_max_duty; } psf_hand_config_t;
-typedef struct { int32_t tick; int32_t code[5]; int32_t counts[5]; psf_command_t command[5]; int32_t cmc_counts;
+typedef struct { uint32_t tick; int32_t code[5]; int32_t counts[5]; psf_command_t command[5]; int32_t cmc_counts;
     int32_t cmc_target; bool cmc_enable; } psf_hand_in_t;
 typedef struct { psf_tick_out_t finger[5]; bool pause[5]; psf_est_t est[5]; float cmc_duty; } psf_hand_out_t;
 typedef enum { PSF_PHASE_IDLE = 0, PSF_PHASE_OPPOSE = 1, PSF_PHASE_CLOSE = 2, PSF_PHASE_LOAD = 3,
@@ -66,11 +66,11 @@ typedef struct { int32_t cmc_target; uint32_t channels; int32_t min_channels; } 
 typedef struct { psf_grasp_type_config_t type[2]; int32_t cmc_open_target; int32_t cmc_tolerance; int32_t cmc_dwell;
     int32_t oppose_timeout; int32_t close_timeout; int32_t load_timeout; int32_t release_timeout;
     int32_t drop_count; } psf_grasp_config_t;
-typedef struct { psf_grasp_config_t cfg; psf_phase_t phase; psf_grasp_type_t type; int32_t phase_tick; int32_t dwell;
+typedef struct { psf_grasp_config_t cfg; psf_phase_t phase; psf_grasp_type_t type; uint32_t phase_tick; int32_t dwell;
     bool lost[5]; bool touched[5]; bool support_lost[5]; psf_command_t pending[5]; } psf_grasp_t;
-typedef struct { int32_t tick; int32_t code[5]; int32_t counts[5]; int32_t cmc_counts; psf_hand_command_t command; }
+typedef struct { uint32_t tick; int32_t code[5]; int32_t counts[5]; int32_t cmc_counts; psf_hand_command_t command; }
     psf_grasp_in_t;
-typedef struct { int32_t tick; psf_hand_event_t event; int32_t arg; } psf_hand_evrec_t;
+typedef struct { uint32_t tick; psf_hand_event_t event; int32_t arg; } psf_hand_evrec_t;
 typedef struct { psf_hand_out_t hand; psf_command_t command[5]; psf_phase_t phase; psf_grasp_type_t type; bool lift;
     int32_t cmc_target; bool cmc_enable; uint32_t n_events; psf_hand_evrec_t events[...]; } psf_grasp_out_t;
 typedef struct { psf_finger_t finger[5]; bool active[5]; bool contacted[5]; int32_t first; bool released;
@@ -81,7 +81,7 @@ int psf_finger_init(psf_finger_t *f, const psf_tables_t *tab, const psf_threshol
                     float cal_intercept, float metres_per_count);
 void psf_finger_reset(psf_finger_t *f);
 void psf_finger_set_preload(psf_finger_t *f, float tension);
-void psf_finger_step(psf_finger_t *f, int32_t code, int32_t counts, int32_t tick, psf_command_t command,
+void psf_finger_step(psf_finger_t *f, int32_t code, int32_t counts, uint32_t tick, psf_command_t command,
                      bool pause, psf_tick_out_t *out);
 float psf_utable_lookup(const psf_utable_t *tab, float x);
 float psf_pip_inverse(const psf_tables_t *tab, float length);

@@ -26,6 +26,7 @@ F32 = np.float32
 TABLE_NAMES = ("t_free", "q1_free", "q2_free", "t_locked", "x_locked")
 EST_FIELDS = tuple(f.name for f in fields(Estimates))
 INT_EST = ("grasp", "rigid")
+TICK_MASK = (1 << 32) - 1  # the C ticks are uint32_t: a Python tick enters modulo 2^32, as the golden model's
 
 
 def extension_is_current() -> bool:
@@ -115,7 +116,8 @@ class FirmwareFingerStateMachine:
 
     def step(self, code: int, counts: int, tick: int, command: Command = Command.NONE,
              pause: bool = False) -> TickOutput:
-        lib.psf_finger_step(self._f, int(code), int(counts), int(tick), int(command), bool(pause), self._out)
+        lib.psf_finger_step(self._f, int(code), int(counts), int(tick) & TICK_MASK, int(command), bool(pause),
+                            self._out)
         o = self._out
         return TickOutput(F32(o.duty), State(int(o.state)), _events(o))
 
@@ -181,7 +183,7 @@ class FirmwareHandCoordinator:
              commands: Optional[Sequence[Command]] = None, cmc_counts: int = 0, cmc_target: int = 0,
              cmc_enable: bool = False) -> HandOutput:
         inp = self._in
-        inp.tick = int(tick)
+        inp.tick = int(tick) & TICK_MASK
         for i in range(N):
             inp.code[i] = int(codes[i])
             inp.counts[i] = int(counts[i])
@@ -194,7 +196,7 @@ class FirmwareHandCoordinator:
                    command: HandCommand = HandCommand.NONE) -> GraspOutput:
         """The C ``psf_hand_grasp_step`` behind :meth:`policies.coordinator.HandCoordinator.grasp_step`."""
         inp = self._gin
-        inp.tick = int(tick)
+        inp.tick = int(tick) & TICK_MASK
         for i in range(N):
             inp.code[i] = int(codes[i])
             inp.counts[i] = int(counts[i])

@@ -77,7 +77,7 @@ import numpy as np
 from hand_urdf.params import DEFAULT_HAND
 
 from .reference_tables import CHANNELS, FingerTables, channel_tables
-from .state_machine import Command, Estimates, Event, FingerStateMachine, State, Thresholds, TickOutput
+from .state_machine import TICK_MOD, Command, Estimates, Event, FingerStateMachine, State, Thresholds, TickOutput
 
 F32 = np.float32
 N = len(CHANNELS)  # CHANNELS: index, middle, ring, little, thumb_ip (policies.reference_tables)
@@ -361,6 +361,10 @@ class HandCoordinator:
         self._enter(Phase.RELEASE, tick)
         return [Command.OPEN] * N
 
+    def _elapsed(self, tick: int) -> int:
+        """Ticks since the phase began, modulo 2**32 (the C ``(uint32_t)(tick - phase_tick)``)."""
+        return (tick - self.phase_tick) % TICK_MOD
+
     def _channels(self) -> Tuple[int, ...]:
         return tuple(sorted(set(self.grasp_cfg.of(self.grasp).channels)))
 
@@ -369,6 +373,7 @@ class HandCoordinator:
         """One 1 ms tick of the grasp layer: raw ADC codes (5,), SEA encoder counts (5,), the CMC encoder
         count and the host's command; the rules of the module docstring, in their order."""
         g = self.grasp_cfg
+        tick = int(tick) % TICK_MOD  # the firmware's uint32_t (phase durations are modular differences)
         ev: List[Tuple[int, HandEvent, int]] = []
         cmds = self.pending
         self.pending = [Command.NONE] * N
@@ -408,7 +413,7 @@ class HandCoordinator:
                 chans = self._channels()
                 cmds = [Command.START if i in chans else Command.STOP for i in range(N)]
                 ev.append((tick, HandEvent.OPPOSED, -1))
-            elif tick - self.phase_tick >= g.oppose_timeout:
+            elif self._elapsed(tick) >= g.oppose_timeout:
                 ev.append((tick, HandEvent.OPPOSE_TIMEOUT, -1))
                 cmds = self._begin_release(tick)
         # 3. the fingers and the CMC loop
@@ -445,7 +450,7 @@ class HandCoordinator:
                 if all(self.touched[i] or self.lost[i] for i in chans):
                     self._enter(Phase.LOAD, tick)
                     ev.append((tick, HandEvent.ALL_CONTACT, -1))
-                elif tick - self.phase_tick >= g.close_timeout:
+                elif self._elapsed(tick) >= g.close_timeout:
                     ev.append((tick, HandEvent.CLOSE_TIMEOUT, -1))
                     self.pending = self._begin_release(tick)
                     return
@@ -453,7 +458,7 @@ class HandCoordinator:
                 if all(self.lost[i] or states[i] in LOADED_STATES for i in chans):
                     self._enter(Phase.READY, tick)
                     ev.append((tick, HandEvent.READY, -1))
-                elif tick - self.phase_tick >= g.load_timeout:
+                elif self._elapsed(tick) >= g.load_timeout:
                     ev.append((tick, HandEvent.LOAD_TIMEOUT, -1))
                     self.pending = self._begin_release(tick)
             elif self.phase == Phase.HOLDING:
@@ -468,7 +473,7 @@ class HandCoordinator:
                     abs(cmc_counts - g.cmc_open_target) <= g.cmc_tolerance:
                 self._enter(Phase.IDLE, tick)
                 ev.append((tick, HandEvent.RELEASED, -1))
-            elif tick - self.phase_tick >= g.release_timeout:
+            elif self._elapsed(tick) >= g.release_timeout:
                 ev.append((tick, HandEvent.RELEASE_TIMEOUT, -1))
                 self.pending = [Command.STOP] * N
                 self._enter(Phase.IDLE, tick)

@@ -25,7 +25,10 @@ contact type is the global slope (T - T_c)/(x - x_c) 75 ms after the crossing: <
 
 Golden-model rules (so the C port matches tick for tick): float32 arithmetic throughout (numpy float32
 scalars, explicit operation order, sums accumulated sequentially), fixed-size ring buffers allocated
-once, an integer tick counter, inputs are raw ADC codes and encoder counts plus the calibration, outputs
+once, an integer tick counter modulo 2**32 (the firmware's ``uint32_t``: every duration is the modular
+difference ``(tick - since) % 2**32``, a wrap 2**32 - 1 -> 0 is the next tick, any other difference than 1
+from the previous sample is FAULT_TICK_GAP; a "have previous sample" flag, not a negative sentinel, says
+whether there is a previous sample), inputs are raw ADC codes and encoder counts plus the calibration, outputs
 are a duty, events with their tick, and the estimates.
 
 The thumb IP runs the same machine on its own tables (:mod:`policies.reference_tables`, ``thumb_ip``), data
@@ -54,6 +57,7 @@ from .reference_tables import FingerTables
 
 F32 = np.float32
 RING = 128  # ring-buffer length [samples]: covers the 50-sample RMSE and 80-sample slope windows
+TICK_MOD = 1 << 32  # the firmware's tick counter is a uint32_t: ticks and their differences are taken mod 2**32
 
 
 class State(enum.IntEnum):
@@ -196,11 +200,12 @@ class FingerStateMachine:
         self.est = self._fresh_estimates()
         self.n = 0  # samples written to the ring since the phase began
         self.head = -1
-        self.last_tick = -1
+        self.have_last = False  # a previous sample exists: last_tick/last_counts are the continuity reference
+        self.last_tick = 0
         self.last_counts = 0
         self.phase_tick = 0  # tick the current phase began
-        self.crossing_tick = -1
-        self.contact_tick = -1
+        self.crossing_tick = 0
+        self.contact_tick = 0
         self.x_lock0 = self.F(0.0)
         self.preload_target = self.F(2.5)
         self.dist_count = 0
@@ -255,14 +260,16 @@ class FingerStateMachine:
              pause: bool = False) -> TickOutput:
         ev: List[Tuple[int, Event]] = []
         th = self.th
+        tick = int(tick) % TICK_MOD  # the firmware's uint32_t
         # ---- input validation (any state): faults switch the motor off
         fault = None
         if code < th.adc_min_valid or code > th.adc_max_valid:
             fault = Event.FAULT_ADC_RANGE
-        elif self.last_tick >= 0 and tick != self.last_tick + 1:
+        elif self.have_last and (tick - self.last_tick) % TICK_MOD != 1:  # 2**32 - 1 -> 0 is no gap
             fault = Event.FAULT_TICK_GAP
-        elif self.last_tick >= 0 and abs(counts - self.last_counts) > th.max_counts_per_tick:
+        elif self.have_last and abs(counts - self.last_counts) > th.max_counts_per_tick:
             fault = Event.FAULT_ENCODER_JUMP
+        self.have_last = True
         self.last_tick = tick
         self.last_counts = counts
         if fault is not None and self.state != State.FAULT:
@@ -329,6 +336,7 @@ class FingerStateMachine:
     def _stop(self, tick: int, counts: int) -> None:
         """STOP: back to IDLE with fresh buffers, keeping this tick as the input-continuity reference."""
         self.reset()
+        self.have_last = True
         self.last_tick, self.last_counts = tick, counts
 
     def set_preload(self, tension: float) -> None:
@@ -359,14 +367,14 @@ class FingerStateMachine:
                 mid = self._ago(th.window // 2)
                 self.est.x_pc = self.buf_x[mid]
                 self.est.t_pc = self.buf_t[mid]
-                self.contact_tick = tick - th.window // 2
+                self.contact_tick = (tick - th.window // 2) % TICK_MOD
                 ev.append((tick, Event.CONTACT_CROSSING))
                 self._enter(State.CONTACT_CHECK, tick)
         return self.F(th.duty_close)
 
     def _contact_check(self, t, x, tick, ev) -> np.float32:
         th = self.th
-        if tick - self.crossing_tick < th.type_delay:
+        if (tick - self.crossing_tick) % TICK_MOD < th.type_delay:
             return self.F(th.duty_close)
         dx = x - self.est.x_pc
         slope = (t - self.est.t_pc) / dx if dx > self.F(0.0) else self.F(np.inf)
@@ -400,7 +408,7 @@ class FingerStateMachine:
                 mid = self._ago(th.window // 2)
                 self.est.x_dc = self.buf_x[mid]
                 self.est.t_dc = self.buf_t[mid]
-                ev.append((tick - th.window // 2, Event.DISTAL_CONTACT))
+                ev.append(((tick - th.window // 2) % TICK_MOD, Event.DISTAL_CONTACT))
                 # eq. (10): excursion that went into PIP motion; eq. (11): the PIP angle
                 d_pip = (self.est.x_dc - self.est.x_pc) - (self.est.t_dc - self.est.t_pc) / self.tab.k_t
                 self.est.q2 = self.tab.q2_free(self.est.x_pc) + self._pip_inverse(d_pip)
@@ -458,7 +466,7 @@ class FingerStateMachine:
 
     def _watch_disturbance(self, t, tick, ev) -> None:
         th = self.th
-        if tick - self.phase_tick < th.hold_settle:
+        if (tick - self.phase_tick) % TICK_MOD < th.hold_settle:
             return
         if np.isnan(self.est.hold_baseline):
             self.est.hold_baseline = t
@@ -478,4 +486,4 @@ class FingerStateMachine:
             self.dist_sign = sign
         if sign != 0 and self.dist_count == th.dist_persist:
             kind = {1: Event.FORCED_EXTENSION, -1: Event.FORCED_FLEXION, -2: Event.SUPPORT_LOST}[sign]
-            ev.append((tick - th.dist_persist + 1, kind))
+            ev.append(((tick - th.dist_persist + 1) % TICK_MOD, kind))

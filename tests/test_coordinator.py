@@ -642,7 +642,7 @@ int main(void)
     if (psf_hand_set_grasp_config(&h, &g) != 0) return 2;
     for (r = 0; r < 40; ++r) {
         for (k = 0; k < 5000; ++k) {
-            in.tick = r * 5000 + k;
+            in.tick = (uint32_t)(r * 5000 + k);
             for (i = 0; i < 5; ++i) {
                 pos[i] += (int32_t)(out.hand.finger[i].duty * 5.0f) + (int32_t)(rnd() % 3u) - 1;
                 in.counts[i] = pos[i];

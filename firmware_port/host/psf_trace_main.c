@@ -6,7 +6,7 @@
  *   "PSFT", int32 version=1, int32 mode (0 = one finger with the recorded pause input, 1 = hand),
  *   int32 channels (1 or 5), int32 ticks, float32 cal_slope, cal_intercept, metres_per_count, preload,
  *   24 x 4 bytes of thresholds in psf_thresholds_t field order (int32 or float32; bool as int32),
- *   then per tick: int32 tick, channels x (int32 code, int32 counts, int32 command, int32 pause).
+ *   then per tick: uint32 tick (the same 4 bytes as the int32 numpy writes below 2^31), channels x (int32 code, int32 counts, int32 command, int32 pause).
  */
 #include <stdint.h>
 #include <stdio.h>
@@ -16,6 +16,11 @@
 #include "psf_fw.h"
 
 static int rd_i32(FILE *fp, int32_t *v)
+{
+    return fread(v, sizeof *v, 1u, fp) == 1u ? 0 : -1;
+}
+
+static int rd_u32(FILE *fp, uint32_t *v)
 {
     return fread(v, sizeof *v, 1u, fp) == 1u ? 0 : -1;
 }
@@ -124,9 +129,9 @@ int main(int argc, char **argv)
         in.cmc_target = 100;
     }
     for (k = 0; k < ticks; ++k) {
-        int32_t tick, code, counts, cmd, pause;
-        uint32_t j;
-        if (rd_i32(fp, &tick)) {
+        int32_t code, counts, cmd, pause;
+        uint32_t tick, j;
+        if (rd_u32(fp, &tick)) {
             fprintf(stderr, "trace truncated at tick %d\n", (int)k);
             return 2;
         }
@@ -136,7 +141,7 @@ int main(int argc, char **argv)
             }
             psf_finger_step(&finger, code, counts, tick, (psf_command_t)cmd, pause != 0, &fout);
             for (j = 0u; j < fout.n_events; ++j) {
-                printf("E 0 %d %d\n", (int)fout.events[j].tick, (int)fout.events[j].event);
+                printf("E 0 %lu %d\n", (unsigned long)fout.events[j].tick, (int)fout.events[j].event);
             }
             n_events += fout.n_events;
         } else {
@@ -153,7 +158,7 @@ int main(int argc, char **argv)
             psf_hand_step(&hand, &in, &hout);
             for (c = 0; c < PSF_N_FINGERS; ++c) {
                 for (j = 0u; j < hout.finger[c].n_events; ++j) {
-                    printf("E %d %d %d\n", (int)c, (int)hout.finger[c].events[j].tick,
+                    printf("E %d %lu %d\n", (int)c, (unsigned long)hout.finger[c].events[j].tick,
                            (int)hout.finger[c].events[j].event);
                 }
                 n_events += hout.finger[c].n_events;

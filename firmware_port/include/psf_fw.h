@@ -139,8 +139,10 @@ typedef struct {
     float global_slope;
 } psf_est_t;
 
+/* Ticks are uint32_t and wrap (UINT32_MAX -> 0 is the next tick, ~49.7 days at 1 kHz): every duration is
+ * a modular difference (uint32_t)(tick - since), so a wrap is not a fault and no arithmetic overflows. */
 typedef struct {
-    int32_t tick;
+    uint32_t tick;
     psf_event_t event;
 } psf_evrec_t;
 
@@ -165,16 +167,18 @@ typedef struct {
     psf_est_t est;
     int32_t n;
     int32_t head;
-    int32_t last_tick;
+    uint32_t last_tick;
     int32_t last_counts;
-    int32_t phase_tick;
-    int32_t crossing_tick;
-    int32_t contact_tick;
+    uint32_t phase_tick;
+    uint32_t crossing_tick;
+    uint32_t contact_tick;
     float x_lock0;
     float preload_target;
     int32_t dist_count;
     int32_t dist_sign;
     bool rigid_seen;
+    bool have_last; /* a previous sample exists: last_tick/last_counts are the continuity reference
+                     * (next to rigid_seen: the padding already there holds it, no RAM added) */
     float t;
     float x;
     float buf_t[PSF_RING];
@@ -190,8 +194,8 @@ int psf_finger_init(psf_finger_t *f, const psf_tables_t *tab, const psf_threshol
                     float cal_intercept, float metres_per_count);
 void psf_finger_reset(psf_finger_t *f);
 void psf_finger_set_preload(psf_finger_t *f, float tension);
-/* One 1 ms tick. tick must be >= 0 (int32: 24.8 days of ticks). */
-void psf_finger_step(psf_finger_t *f, int32_t code, int32_t counts, int32_t tick, psf_command_t command,
+/* One 1 ms tick. tick: any uint32_t; the next call must pass tick + 1 (mod 2^32), else FAULT_TICK_GAP. */
+void psf_finger_step(psf_finger_t *f, int32_t code, int32_t counts, uint32_t tick, psf_command_t command,
                      bool pause, psf_tick_out_t *out);
 float psf_utable_lookup(const psf_utable_t *tab, float x);
 float psf_pip_inverse(const psf_tables_t *tab, float length);
@@ -208,7 +212,7 @@ typedef struct {
 } psf_hand_config_t;
 
 typedef struct {
-    int32_t tick;
+    uint32_t tick;
     int32_t code[PSF_N_FINGERS];
     int32_t counts[PSF_N_FINGERS];
     psf_command_t command[PSF_N_FINGERS];
@@ -294,7 +298,7 @@ typedef struct {
     psf_grasp_config_t cfg;
     psf_phase_t phase;
     psf_grasp_type_t type;
-    int32_t phase_tick;
+    uint32_t phase_tick;
     int32_t dwell;
     bool lost[PSF_N_FINGERS];
     bool touched[PSF_N_FINGERS];
@@ -303,7 +307,7 @@ typedef struct {
 } psf_grasp_t;
 
 typedef struct {
-    int32_t tick;
+    uint32_t tick;
     int32_t code[PSF_N_FINGERS];
     int32_t counts[PSF_N_FINGERS];
     int32_t cmc_counts;
@@ -311,7 +315,7 @@ typedef struct {
 } psf_grasp_in_t;
 
 typedef struct {
-    int32_t tick;
+    uint32_t tick;
     psf_hand_event_t event;
     int32_t arg; /* -1 unless the event says */
 } psf_hand_evrec_t;

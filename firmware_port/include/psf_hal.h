@@ -1,6 +1,8 @@
 /* Board hardware abstraction: what the core never touches. Implemented by the board support package
- * (Teensy 4.1: ADS1015 over I2C, quadrature decoders, FlexPWM + H-bridges); board/main.c wires it to
- * the core. Channels 0..4 are the PSF modules (index, middle, ring, little, thumb IP), 5 the thumb CMC. */
+ * (board/hal.c for the Teensy 4.1: SysTick tick, RTWDOG, FlexPWM + H-bridges, LPUART6 host link with the
+ * frame of psf_frame.h; the ADS1015 and quadrature decoder drivers are not written yet, see board/hal.c);
+ * board/main.c wires it to the core. Channels 0..4 are the PSF modules (index, middle, ring, little,
+ * thumb IP), 5 the thumb CMC. Ticks are the board's free-running 1 kHz counter, modulo 2^32. */
 #ifndef PSF_HAL_H
 #define PSF_HAL_H
 
@@ -11,24 +13,43 @@
 
 #define PSF_HAL_CMC_CHANNEL 5u
 
-/* Blocks until the next 1 kHz tick; returns its number (the core faults on a gap, so a missed
- * deadline shows as FAULT_TICK_GAP instead of a silent stretch of the control period). */
-int32_t psf_hal_wait_tick(void);
+/* Board bring-up: clocks, pins, motor outputs (left off), host link, tick timer. 0 on success; nonzero
+ * when the board cannot run the core as specified (the FPU not at its reset rounding mode): outputs stay
+ * off. Starts no watchdog (psf_hal_watchdog_start does, once the loop is about to run). */
+int psf_hal_init(void);
+void psf_hal_watchdog_start(void);
+/* Every PWM output to zero and the H-bridge drivers disabled. Callable any time. */
+void psf_hal_outputs_off(void);
+/* Blocks until the next 1 kHz tick; returns its number. A tick that begins while the previous one's work
+ * has not finished (psf_hal_tick_done not yet called) is an overrun: it is counted and skipped, so the
+ * returned numbers jump and the core faults on the gap (FAULT_TICK_GAP) instead of silently stretching
+ * the control period. */
+uint32_t psf_hal_wait_tick(void);
+/* This tick's work is done: clears the busy mark and feeds the watchdog (the only place it is fed). */
+void psf_hal_tick_done(void);
+uint32_t psf_hal_overruns(void);
+/* Reads the host link's received bytes, decodes frames and latches their commands; true while a valid
+ * frame arrived within PSF_LINK_TIMEOUT_TICKS of tick (psf_frame.h). Call once per tick, first. */
+bool psf_hal_link_poll(uint32_t tick);
+
 int32_t psf_hal_read_adc(uint32_t channel);     /* ADS1015 single-ended code 0..2047 */
 int32_t psf_hal_read_encoder(uint32_t channel); /* accumulated quadrature counts */
 void psf_hal_write_pwm(uint32_t channel, float duty); /* duty in [-1, 1], sign = direction */
 /* Per-channel calibration of eq. (3) from non-volatile storage. */
 void psf_hal_calibration(uint32_t channel, float *slope, float *intercept);
 float psf_hal_metres_per_count(void);
-/* Host link: this tick's command for a channel (PSF_CMD_NONE if none) and the CMC position command. */
+/* Host link: this tick's command for a channel (PSF_CMD_NONE if none; each latched command is handed out
+ * once) and the CMC position command. */
 psf_command_t psf_hal_host_command(uint32_t channel);
 bool psf_hal_cmc_target(int32_t *target_counts);
-/* Host link: report this tick's outputs (events, states, estimates). */
-void psf_hal_report(int32_t tick, const psf_hand_out_t *out);
+/* Host link: report this tick's outputs (events, states). */
+void psf_hal_report(uint32_t tick, const psf_hand_out_t *out);
 /* Host link, grasp mode: true when the host drives the hand by hand commands (the grasp layer,
  * psf_hand_grasp_step) instead of per-channel commands; *command is this tick's (PSF_HCMD_NONE if none). */
 bool psf_hal_hand_command(psf_hand_command_t *command);
 /* Host link, grasp mode: report this tick's grasp-layer output (phase, lift flag, hand events). */
-void psf_hal_report_grasp(int32_t tick, const psf_grasp_out_t *out);
+void psf_hal_report_grasp(uint32_t tick, const psf_grasp_out_t *out);
+/* Host link: the core refused its configuration; outputs are off for good (STATUS flag INIT_FAULT). */
+void psf_hal_report_init_fault(uint32_t tick);
 
 #endif

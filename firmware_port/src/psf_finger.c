@@ -101,11 +101,12 @@ void psf_finger_reset(psf_finger_t *f)
     fresh_estimates(&f->est);
     f->n = 0;
     f->head = -1;
-    f->last_tick = -1;
+    f->have_last = false;
+    f->last_tick = 0u;
     f->last_counts = 0;
-    f->phase_tick = 0;
-    f->crossing_tick = -1;
-    f->contact_tick = -1;
+    f->phase_tick = 0u;
+    f->crossing_tick = 0u;
+    f->contact_tick = 0u;
     f->x_lock0 = 0.0f;
     f->preload_target = 2.5f;
     f->dist_count = 0;
@@ -169,7 +170,7 @@ static void push(psf_finger_t *f, float t, float x, float r)
     }
 }
 
-static void emit(psf_tick_out_t *out, int32_t tick, psf_event_t ev)
+static void emit(psf_tick_out_t *out, uint32_t tick, psf_event_t ev)
 {
     if (out->n_events < PSF_MAX_EVENTS) {
         out->events[out->n_events].tick = tick;
@@ -211,7 +212,7 @@ static bool local_slope(const psf_finger_t *f, float *slope)
 }
 
 /* _enter */
-static void enter(psf_finger_t *f, psf_state_t s, int32_t tick)
+static void enter(psf_finger_t *f, psf_state_t s, uint32_t tick)
 {
     f->state = s;
     f->phase_tick = tick;
@@ -226,13 +227,13 @@ static void enter(psf_finger_t *f, psf_state_t s, int32_t tick)
     }
 }
 
-static void start_loading(psf_finger_t *f, int32_t tick)
+static void start_loading(psf_finger_t *f, uint32_t tick)
 {
     enter(f, PSF_LOADING, tick);
     f->est.max_local_slope = -F_INF;
 }
 
-static float free_flexion(psf_finger_t *f, float t, float x, int32_t tick, psf_tick_out_t *out)
+static float free_flexion(psf_finger_t *f, float t, float x, uint32_t tick, psf_tick_out_t *out)
 {
     const psf_thresholds_t *th = f->th;
     const float r = t - psf_utable_lookup(&f->tab->t_free, x);
@@ -246,7 +247,7 @@ static float free_flexion(psf_finger_t *f, float t, float x, int32_t tick, psf_t
             mid = ago(f, th->window / 2);
             f->est.x_pc = f->buf_x[mid];
             f->est.t_pc = f->buf_t[mid];
-            f->contact_tick = tick - th->window / 2;
+            f->contact_tick = tick - (uint32_t)(th->window / 2); /* modular: may wrap below 0 */
             emit(out, tick, PSF_EV_CONTACT_CROSSING);
             enter(f, PSF_CONTACT_CHECK, tick);
         }
@@ -254,11 +255,11 @@ static float free_flexion(psf_finger_t *f, float t, float x, int32_t tick, psf_t
     return th->duty_close;
 }
 
-static float contact_check(psf_finger_t *f, float t, float x, int32_t tick, psf_tick_out_t *out)
+static float contact_check(psf_finger_t *f, float t, float x, uint32_t tick, psf_tick_out_t *out)
 {
     const psf_thresholds_t *th = f->th;
     float dx, slope;
-    if (tick - f->crossing_tick < th->type_delay) {
+    if ((uint32_t)(tick - f->crossing_tick) < (uint32_t)th->type_delay) { /* type_delay >= 0 (init) */
         return th->duty_close;
     }
     dx = x - f->est.x_pc;
@@ -285,7 +286,7 @@ static float contact_check(psf_finger_t *f, float t, float x, int32_t tick, psf_
     return th->duty_close;
 }
 
-static float distal_search(psf_finger_t *f, float t, float x, int32_t tick, psf_tick_out_t *out)
+static float distal_search(psf_finger_t *f, float t, float x, uint32_t tick, psf_tick_out_t *out)
 {
     const psf_thresholds_t *th = f->th;
     const float r = t - psf_utable_lookup(&f->tab->t_locked, f->x_lock0 + (x - f->est.x_pc));
@@ -298,7 +299,7 @@ static float distal_search(psf_finger_t *f, float t, float x, int32_t tick, psf_
             float d_pip;
             f->est.x_dc = f->buf_x[mid];
             f->est.t_dc = f->buf_t[mid];
-            emit(out, tick - th->window / 2, PSF_EV_DISTAL_CONTACT);
+            emit(out, tick - (uint32_t)(th->window / 2), PSF_EV_DISTAL_CONTACT);
             /* eq. (10): excursion that went into PIP motion; eq. (11): the PIP angle */
             d_pip = (f->est.x_dc - f->est.x_pc) - (f->est.t_dc - f->est.t_pc) / f->tab->k_t;
             f->est.q2 = psf_utable_lookup(&f->tab->q2_free, f->est.x_pc) + psf_pip_inverse(f->tab, d_pip);
@@ -315,7 +316,7 @@ static float distal_search(psf_finger_t *f, float t, float x, int32_t tick, psf_
     return th->duty_close;
 }
 
-static float loading(psf_finger_t *f, float t, float x, int32_t tick, psf_tick_out_t *out)
+static float loading(psf_finger_t *f, float t, float x, uint32_t tick, psf_tick_out_t *out)
 {
     const psf_thresholds_t *th = f->th;
     float dx, slope;
@@ -357,12 +358,12 @@ static float loading(psf_finger_t *f, float t, float x, int32_t tick, psf_tick_o
     return th->duty_close;
 }
 
-static void watch_disturbance(psf_finger_t *f, float t, int32_t tick, psf_tick_out_t *out)
+static void watch_disturbance(psf_finger_t *f, float t, uint32_t tick, psf_tick_out_t *out)
 {
     const psf_thresholds_t *th = f->th;
     float base;
     int32_t sign = 0;
-    if (tick - f->phase_tick < th->hold_settle) {
+    if ((uint32_t)(tick - f->phase_tick) < (uint32_t)th->hold_settle) { /* hold_settle >= 0 (init) */
         return;
     }
     if (f->est.hold_baseline != f->est.hold_baseline) { /* isnan */
@@ -378,7 +379,11 @@ static void watch_disturbance(psf_finger_t *f, float t, int32_t tick, psf_tick_o
         sign = -1;
     }
     if (sign != 0 && sign == f->dist_sign) {
-        f->dist_count += 1;
+        /* saturated (a disturbance may last longer than 2^31 ticks); dist_persist < N_SATURATE (init),
+         * so the '== dist_persist' test below fires exactly as with the Python's unbounded int */
+        if (f->dist_count < N_SATURATE) {
+            f->dist_count += 1;
+        }
     } else {
         f->dist_count = (sign != 0) ? 1 : 0;
         f->dist_sign = sign;
@@ -386,19 +391,20 @@ static void watch_disturbance(psf_finger_t *f, float t, int32_t tick, psf_tick_o
     if (sign != 0 && f->dist_count == th->dist_persist) {
         const psf_event_t kind = (sign == 1) ? PSF_EV_FORCED_EXTENSION
                                  : (sign == -1) ? PSF_EV_FORCED_FLEXION : PSF_EV_SUPPORT_LOST;
-        emit(out, tick - th->dist_persist + 1, kind);
+        emit(out, tick - (uint32_t)th->dist_persist + 1u, kind);
     }
 }
 
 /* STOP: back to IDLE with fresh buffers, keeping this tick as the input-continuity reference */
-static void stop(psf_finger_t *f, int32_t tick, int32_t counts)
+static void stop(psf_finger_t *f, uint32_t tick, int32_t counts)
 {
     psf_finger_reset(f);
+    f->have_last = true;
     f->last_tick = tick;
     f->last_counts = counts;
 }
 
-void psf_finger_step(psf_finger_t *f, int32_t code, int32_t counts, int32_t tick, psf_command_t command,
+void psf_finger_step(psf_finger_t *f, int32_t code, int32_t counts, uint32_t tick, psf_command_t command,
                      bool pause, psf_tick_out_t *out)
 {
     const psf_thresholds_t *th = f->th;
@@ -415,11 +421,12 @@ void psf_finger_step(psf_finger_t *f, int32_t code, int32_t counts, int32_t tick
     }
     if (code < th->adc_min_valid || code > th->adc_max_valid) {
         fault = PSF_EV_FAULT_ADC_RANGE;
-    } else if (f->last_tick >= 0 && tick - f->last_tick != 1) { /* tick != last_tick + 1, overflow-free */
+    } else if (f->have_last && (uint32_t)(tick - f->last_tick) != 1u) { /* UINT32_MAX -> 0 is no gap */
         fault = PSF_EV_FAULT_TICK_GAP;
-    } else if (f->last_tick >= 0 && jump > (int64_t)th->max_counts_per_tick) {
+    } else if (f->have_last && jump > (int64_t)th->max_counts_per_tick) {
         fault = PSF_EV_FAULT_ENCODER_JUMP;
     }
+    f->have_last = true;
     f->last_tick = tick;
     f->last_counts = counts;
     if (fault != PSF_EV_NONE && f->state != PSF_FAULT) {

@@ -11,7 +11,7 @@ static void grasp_reset(psf_grasp_t *g)
     int32_t i;
     g->phase = PSF_PHASE_IDLE;
     g->type = PSF_GRASP_NONE;
-    g->phase_tick = 0;
+    g->phase_tick = 0u;
     g->dwell = 0;
     for (i = 0; i < PSF_N_FINGERS; ++i) {
         g->lost[i] = false;
@@ -178,7 +178,7 @@ static bool takes_part(const psf_grasp_t *g, int32_t i)
     return ((grasp_type_cfg(g)->channels >> (uint32_t)i) & 1u) != 0u;
 }
 
-static void hand_event(psf_grasp_out_t *out, int32_t tick, psf_hand_event_t e, int32_t arg)
+static void hand_event(psf_grasp_out_t *out, uint32_t tick, psf_hand_event_t e, int32_t arg)
 {
     if (out->n_events < (uint32_t)PSF_MAX_HAND_EVENTS) {
         out->events[out->n_events].tick = tick;
@@ -188,7 +188,7 @@ static void hand_event(psf_grasp_out_t *out, int32_t tick, psf_hand_event_t e, i
     }
 }
 
-static void enter_phase(psf_grasp_t *g, psf_phase_t p, int32_t tick)
+static void enter_phase(psf_grasp_t *g, psf_phase_t p, uint32_t tick)
 {
     g->phase = p;
     g->phase_tick = tick;
@@ -206,7 +206,7 @@ static void set_all(psf_command_t *cmds, psf_command_t c)
 }
 
 /* RELEASE entered: OPEN to all five channels (into cmds: this tick's or the pending ones). */
-static void begin_release(psf_grasp_t *g, int32_t tick, psf_command_t *cmds)
+static void begin_release(psf_grasp_t *g, uint32_t tick, psf_command_t *cmds)
 {
     enter_phase(g, PSF_PHASE_RELEASE, tick);
     set_all(cmds, PSF_CMD_OPEN);
@@ -218,9 +218,10 @@ static int64_t abs_diff(int32_t a, int32_t b)
     return d < 0 ? -d : d;
 }
 
-static bool elapsed(const psf_grasp_t *g, int32_t tick, int32_t timeout)
+/* ticks in the phase, modulo 2^32 (a wrap inside a phase changes nothing); timeout >= 1 (config check) */
+static bool elapsed(const psf_grasp_t *g, uint32_t tick, int32_t timeout)
 {
-    return (int64_t)tick - (int64_t)g->phase_tick >= (int64_t)timeout;
+    return (uint32_t)(tick - g->phase_tick) >= (uint32_t)timeout;
 }
 
 static bool has_event(const psf_tick_out_t *o, psf_event_t e1, psf_event_t e2)
@@ -298,7 +299,7 @@ static void oppose(psf_grasp_t *g, const psf_grasp_in_t *in, psf_command_t *cmds
 /* Rule 4: transitions from the fingers' outputs of this tick (commands they need go out next tick). */
 static void after_fingers(psf_grasp_t *g, const psf_grasp_in_t *in, psf_grasp_out_t *out)
 {
-    const int32_t tick = in->tick;
+    const uint32_t tick = in->tick;
     const psf_tick_out_t *f = out->hand.finger;
     int32_t i, remaining = 0, marked = 0, need;
     bool all;
