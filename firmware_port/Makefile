@@ -2,6 +2,8 @@
 #   make -C firmware_port host     strict host build (warnings are errors) + the trace driver
 #   make -C firmware_port asan     the trace driver with -fsanitize=address,undefined
 #   make -C firmware_port target   Cortex-M7 cross build, libc-free check, size report
+#   make -C firmware_port image    Teensy 4.1 board image (board/): ELF + Intel hex, size per memory region
+#   make -C firmware_port qemu     the core on a Cortex-M7 under qemu-system-arm (mps2-an500): qemu/
 BUILD ?= build
 CORE := src/psf_finger.c src/psf_hand.c src/psf_tables.c
 WARN := -std=c99 -pedantic -Wall -Wextra -Werror -Wdouble-promotion -Wconversion -Wshadow -Wstrict-prototypes
@@ -21,9 +23,10 @@ ARM_CFLAGS := -mcpu=cortex-m7 -mthumb -mfpu=fpv5-d16 -mfloat-abi=hard -Os $(WARN
 # the only symbols the board main may leave open: the board support package's HAL
 HAL_SYMS := psf_hal_calibration psf_hal_cmc_target psf_hal_hand_command psf_hal_host_command psf_hal_metres_per_count \
             psf_hal_read_adc psf_hal_read_encoder psf_hal_report psf_hal_report_grasp psf_hal_wait_tick \
-            psf_hal_write_pwm
+            psf_hal_write_pwm psf_hal_init psf_hal_watchdog_start psf_hal_outputs_off psf_hal_tick_done \
+            psf_hal_link_poll psf_hal_report_init_fault
 
-.PHONY: all host asan target clean
+.PHONY: all host asan target image qemu clean
 all: host
 
 $(BUILD)/host:
@@ -55,6 +58,31 @@ target: | $(BUILD)/target
 	    *) echo "firmware needs $$s, which is neither the core nor the HAL"; exit 1;; esac; done; \
 	echo "undefined symbols: core none; firmware only the HAL: $$(echo $$fw_undef)"; \
 	$(ARM_SIZE) $(BUILD)/target/psf_core.o $(BUILD)/target/firmware.o
+
+# ---- Teensy 4.1 board image (board/, linker script board/teensy41.ld) ----
+# Linked with -nostdlib: no libc, no libgcc, no crt0; an undefined symbol is a link error, so the image is
+# libc-free by construction. The size report gives flash (image length incl. boot headers and .data's load
+# image) and DTCM (.data + .bss: the core's state) against their regions.
+BOARD_C := board/startup.c board/boot_header.c board/tick.c board/pwm.c board/link.c board/hal.c board/main.c \
+           src/psf_frame.c
+IMAGE := $(BUILD)/image/psf_teensy41.elf
+image: | $(BUILD)/image
+	@set -e; objs=""; for s in $(CORE) $(BOARD_C); do \
+	    o=$(BUILD)/image/$$(basename $$s .c).o; \
+	    $(ARM_CC) $(ARM_CFLAGS) -Iboard -c $$s -o $$o; objs="$$objs $$o"; done; \
+	$(ARM_CC) -mcpu=cortex-m7 -mthumb -mfpu=fpv5-d16 -mfloat-abi=hard -c board/reset.S -o $(BUILD)/image/reset.o; \
+	$(ARM_CC) -mcpu=cortex-m7 -mthumb -mfpu=fpv5-d16 -mfloat-abi=hard -nostdlib -nostartfiles -T board/teensy41.ld \
+	    -Wl,--gc-sections -Wl,-Map=$(BUILD)/image/psf_teensy41.map -o $(IMAGE) $(BUILD)/image/reset.o $$objs; \
+	arm-none-eabi-objcopy -O ihex $(IMAGE) $(BUILD)/image/psf_teensy41.hex; \
+	sym() { $(ARM_NM) $(IMAGE) | awk -v n=$$1 '$$3 == n {print "0x" $$1}'; }; \
+	flash=$$(( $$(sym __flash_image_len) )); bss0=$$(( $$(sym __data_start) )); bss1=$$(( $$(sym __bss_end) )); \
+	echo "image $(IMAGE)"; \
+	echo "region FLASH used $$flash of $$((7936 * 1024)) bytes (boot headers, vectors, code, tables, .data load)"; \
+	echo "region DTCM used $$((bss1 - bss0)) of $$((128 * 1024)) bytes (.data + .bss), stack $$((0x20020000 - bss1)) bytes"; \
+	echo "region ITCM used 0 of $$((128 * 1024)) bytes; OCRAM2 used 0 of $$((512 * 1024)) bytes"; \
+	$(ARM_SIZE) -A -x $(IMAGE) | awk 'NR > 2 && $$2 > 0 && $$1 !~ /^\.(debug|ARM\.attributes|comment)/'
+$(BUILD)/image:
+	mkdir -p $@
 
 clean:
 	rm -rf $(BUILD)

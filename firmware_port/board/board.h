@@ -1,0 +1,35 @@
+/* Board-internal interface between the Teensy 4.1 board files (startup, tick, pwm, link, hal). The core
+ * never includes it: the core sees only psf_hal.h. */
+#ifndef BOARD_H
+#define BOARD_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+/* startup.c */
+bool board_fpscr_at_reset(void);
+
+/* pwm.c: six H-bridge channels (0..4 PSF modules, 5 thumb CMC), PWM magnitude + direction pin, one
+ * shared driver-enable pin. board_pwm_off is safe to call at any time, from any context, even before
+ * board_pwm_init (it only writes registers to their off values). */
+void board_pwm_init(void);
+void board_pwm_off(void);
+void board_pwm_write(uint32_t channel, float duty);
+
+/* tick.c: SysTick at 1 kHz with overrun counting, RTWDOG fed once per completed tick */
+void board_tick_start(void);
+uint32_t board_tick_wait(void);
+void board_tick_done(void);
+uint32_t board_tick_overruns(void);
+void board_watchdog_start(void);
+void board_systick_isr(void);
+
+/* link.c: LPUART6 at 1 Mbaud, interrupt-driven ring buffers */
+void board_link_init(void);
+/* next received byte into *b; false when none is waiting */
+bool board_link_getc(uint8_t *b);
+/* queues n bytes for sending; false (nothing queued) when the ring has no room for all of them */
+bool board_link_send(const uint8_t *data, uint32_t n);
+void board_lpuart6_isr(void);
+
+#endif
