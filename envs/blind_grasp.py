@@ -4,7 +4,7 @@ core env (:class:`envs.core.TendonHandEnv`) with the :class:`~envs.tasks.blind_g
 
 from __future__ import annotations
 
-from typing import Optional, Sequence
+from typing import Any, Optional, Sequence
 
 from hand_urdf.grasp_geometry import SearchArea
 from hand_urdf.params import DEFAULT_HAND, HandParams
@@ -29,7 +29,7 @@ class BlindGraspEnv(TendonHandEnv):
     (calibrated, raw), ``preload``, ``sensor_noise``, ``randomise``, ``routing_friction``, ``hand``,
     ``bank_backend`` (c, python), ``ee_speed`` (default 0.25 m/s, the arm's collaborative TCP speed limit),
     ``ee_angular_speed`` (default 1 rad/s, its limit), ``render_mode`` (``rgb_array``: a fixed camera on the
-    search area).
+    search area), ``faults`` (off by default: injected faults, :mod:`envs.faults`; the core env's **Faults**).
 
     **Version history**
 
@@ -41,9 +41,10 @@ class BlindGraspEnv(TendonHandEnv):
                  observation: str = "calibrated", preload: str = "late_pip", sensor_noise: bool = True,
                  randomise: bool = False, routing_friction: float = 0.0, hand: HandParams = DEFAULT_HAND,
                  bank_backend: str = "c", ee_speed: float = 0.25, ee_angular_speed: float = 1.0,
-                 render_mode: Optional[str] = None) -> None:
+                 render_mode: Optional[str] = None,
+                 faults: Any = ()) -> None:
         super().__init__(BlindGraspTask(objects, area, random_yaw), control_hz=control_hz,
                          device_controller=device_controller, observation=observation, preload=preload,
                          sensor_noise=sensor_noise, randomise=randomise, routing_friction=routing_friction,
                          hand=hand, bank_backend=bank_backend, ee_speed=ee_speed,
-                         ee_angular_speed=ee_angular_speed, render_mode=render_mode)
+                         ee_angular_speed=ee_angular_speed, render_mode=render_mode, faults=faults)

@@ -34,11 +34,13 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from hand_urdf.channels import PSF_CHANNELS
 from hand_urdf.params import DEFAULT_HAND, PRELOADS, HandParams, preload as preload_by_name
 
 from .actuator import SeaCalibration
 from .arm import Arm, configure_physics, matrix_to_quat, quat_to_matrix, rotvec_to_matrix
 from .bullet_sim import BulletSim, OwnsBulletSim
+from .faults import check_faults, make_injector
 from .hand import N_PSF, DeviceCalibration, Hand
 from .options import check_action, check_flag, check_hand, check_name, check_render_mode, check_reset_options
 from .psf_module import check_routing_friction
@@ -147,6 +149,13 @@ class TendonHandEnv(OwnsBulletSim, gym.Env):
     ``context="spawn"``, SB3's ``SubprocVecEnv`` with ``start_method="spawn"``) use the module-prefixed id
     ``"envs:TendonHand/HandGrasp-v0"`` (or ``BlindGrasp-v0``): Gymnasium imports ``envs`` first, which
     registers the ids.
+
+    **Faults** (``faults``, off by default; :mod:`envs.faults`): a :class:`~envs.faults.Fault` or a sequence of
+    them on PSF channels (index 0-4 or name index, middle, ring, little, thumb_ip): ADC stuck or saturated,
+    encoder glitch or jump, tendon slack or snap, motor stall, sensor dropout, tick overrun. The device
+    controller (:class:`TickReading`, whose ``tick`` is then the device's counter), the observation and
+    ``info["adc_code"]``/``["encoder_count"]`` see the faulted readings; the plant faults act in the physics.
+    ``info["faults"]`` lists the active faults and ``info["device_tick"]`` the device's tick counter.
     """
 
     # render_fps is the control rate (one frame per step): the class value is the default's, the instance's its own
@@ -156,8 +165,11 @@ class TendonHandEnv(OwnsBulletSim, gym.Env):
                  observation: str = "calibrated", preload: str = "late_pip", sensor_noise: bool = True,
                  randomise: bool = False, routing_friction: float = 0.0, hand: HandParams = DEFAULT_HAND,
                  bank_backend: str = "c", ee_speed: float = 0.1, ee_angular_speed: float = 0.5,
-                 render_mode: Optional[str] = None) -> None:
+                 render_mode: Optional[str] = None, faults: Any = ()) -> None:
         hand = check_hand(hand)  # a HandParams, or its dict form (EnvSpec.from_json)
+        self.faults = check_faults(faults, PSF_CHANNELS)
+        self._faults = None  # the episode's FaultInjector (envs.faults), None without faults
+        self.device_tick = 0
         self.task = task
         self.control_hz = check_control_hz(control_hz)
         self.ticks_per_step = TICK_HZ // self.control_hz
@@ -228,6 +240,7 @@ class TendonHandEnv(OwnsBulletSim, gym.Env):
         self.hand = Hand(self.sim, self.arm.body, self.nominal_hand, preload_by_name(self.preload_name), rng,
                          sensor_noise=self.sensor_noise, randomise=self.randomise,
                          routing_friction=self.routing_friction, backend=self.bank_backend, skew=True)
+        self._faults = make_injector(self.faults, self.hand.params)
         self.task.build(self, rng)
 
     # ------------------------------------------------------------------ gym API
@@ -236,7 +249,10 @@ class TendonHandEnv(OwnsBulletSim, gym.Env):
         super().reset(seed=seed)
         self._build(self.np_random)
         self.tick = 0
+        self.device_tick = 0
         self.failure = None
+        if self._faults is not None:  # the rest reading as the device sees it (a fault may start at 0 s)
+            self._faults.readings(0, self.hand.codes, self.hand.counts, self.hand.bank.excursion)
         if self.device_controller is not None and hasattr(self.device_controller, "reset"):
             self.device_controller.reset(self.hand.calibration)
         self._codes[:] = self.hand.codes
@@ -258,6 +274,7 @@ class TendonHandEnv(OwnsBulletSim, gym.Env):
         a = self.check_action(action)
         hand, arm, sim, task = self.hand, self.arm, self.sim, self.task
         ctrl = self.device_controller
+        faults = self._faults
         duties = a[ACTION_DUTIES].astype(np.float64)
         cmc_duty = float(a[ACTION_CMC])
         lin = a[ACTION_LINEAR].astype(np.float64) * self.ee_speed
@@ -270,13 +287,23 @@ class TendonHandEnv(OwnsBulletSim, gym.Env):
                 self._target_r = rotvec_to_matrix(ang * period) @ self._target_r
                 arm.set_ee_target(self._target_p, matrix_to_quat(self._target_r))
             if ctrl is not None:
-                d, cmc_duty = ctrl(TickReading(self.tick, hand.codes.copy(), hand.counts.copy(), hand.cmc_counts, a))
+                d, cmc_duty = ctrl(TickReading(self.device_tick, hand.codes.copy(), hand.counts.copy(), hand.cmc_counts,
+                                               a))
                 duties = np.asarray(d, dtype=np.float64)
             task.before_tick()
-            hand.actuate(duties, cmc_duty)
+            if faults is None:
+                hand.actuate(duties, cmc_duty)
+            else:  # the plant faults rewrite the motors' state around their step (envs.faults)
+                faults.before_actuate(self.tick + 1, hand.bank)
+                hand.actuate(duties, cmc_duty)
+                faults.after_actuate(self.tick + 1, hand.bank)
             sim.step()
             self.tick += 1
             codes, counts, _ = hand.sense()
+            if faults is None:
+                self.device_tick = self.tick
+            else:  # in place: hand.codes / hand.counts are these buffers, the device's view from here on
+                self.device_tick = faults.readings(self.tick, codes, counts, hand.bank.excursion)
             task.after_tick()
             self._codes[k] = codes
             self._counts[k] = counts
@@ -334,6 +361,9 @@ class TendonHandEnv(OwnsBulletSim, gym.Env):
                 "q": b.q[:, :2].copy(), "tension_true": b.tension.copy(), "excursion_true": b.excursion.copy(),
                 "adc_code": self.hand.codes.copy(), "encoder_count": self.hand.counts.copy(),
                 "cmc_angle": self.hand.cmc_angle_true, "ee_pose": self.arm.ee_pose()}
+        if self._faults is not None:
+            info["device_tick"] = self.device_tick
+            info["faults"] = self._faults.active(self.tick)
         info.update(self.task.info())
         return info
 

@@ -18,6 +18,7 @@ from hand_urdf.urdf_builder import URDF_DIR
 
 from .actuator import SeaCalibration, SeriesElasticActuator, TensionSensor
 from .bullet_sim import BulletSim, OwnsBulletSim
+from .faults import check_faults, make_injector
 from .options import check_action, check_flag, check_hand, check_name, check_render_mode, check_reset_options
 from .objects import GRASPS, CylinderObject, cylinder_centre, material, thumb_cylinder_centre
 from .psf_module import check_routing_friction
@@ -123,7 +124,11 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
     placement +-1 mm; the device then calibrates eq. (3) on a simulated load cell), ``routing_friction``
     (Coulomb coefficient in [0, 1), a real finite number), ``observation`` (calibrated, raw), ``hand`` (a
     :class:`HandParams`), ``backend`` (the plant's tendon bank: ``"c"`` compiled, default, or ``"python"``,
-    its reference; bit-identical). Invalid options raise at construction: ``TypeError`` for a wrong type (a bool
+    its reference; bit-identical), ``faults`` (off by default: a :class:`~envs.faults.Fault` or a sequence of
+    them on channel 0 (or the finger's name): ADC stuck or saturated, encoder glitch or jump, tendon slack or
+    snap, motor stall, sensor dropout, tick overrun, :mod:`envs.faults`; the observation and ``adc_code`` /
+    ``encoder_count`` are then what the device reads, ``info["faults"]`` lists the active ones and
+    ``info["device_tick"]`` is the tick counter the device sees). Invalid options raise at construction: ``TypeError`` for a wrong type (a bool
     option given ``"False"`` or ``1``, a name given a number), ``ValueError`` for a value outside the
     allowed set or range, naming the parameter and what it accepts.
     ``hand`` may also be given in its dict form (``dataclasses.asdict``, what ``EnvSpec.to_json`` writes and
@@ -166,7 +171,8 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
     def __init__(self, finger: str = "middle", orientation: str = "sideways", preload: str = "late_pip",
                  obj: Optional[str] = None, stiffness: str = "rigid", sensor_noise: bool = True,
                  randomise: bool = False, routing_friction: float = 0.0, observation: str = "calibrated",
-                 hand: HandParams = DEFAULT_HAND, render_mode: Optional[str] = None, backend: str = "c") -> None:
+                 hand: HandParams = DEFAULT_HAND, render_mode: Optional[str] = None, backend: str = "c",
+                 faults: Any = ()) -> None:
         # every option is checked here, once: the 1 kHz step trusts them
         hand = check_hand(hand)  # a HandParams, or its dict form (EnvSpec.from_json)
         if obj is not None:
@@ -177,6 +183,9 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
         self.nominal_hand = hand
         self.finger_name = check_name("finger", finger, [f.name for f in hand.fingers] + [THUMB])
         self.is_thumb = self.finger_name == THUMB
+        self.faults = check_faults(faults, (self.finger_name,))  # one channel: 0 or the finger's name
+        self._faults = None  # the episode's FaultInjector (envs.faults), None without faults
+        self.device_tick = 0
         # the digit's parameters: FingerParams, or ThumbParams for the thumb
         self.digit: FingerParams | ThumbParams = hand.thumb if self.is_thumb else hand.finger(self.finger_name)
         self.gravity = gravity_in_finger_frame(orientation)
@@ -243,6 +252,7 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
                                sensor_noise=self.sensor_noise, routing_friction=self.routing_friction,
                                backend=self.backend)
         self.module = ChannelView(self.bank, 0)
+        self._faults = make_injector(self.faults, hand)
         self._proximal_link = _NO_LINK if self.module.proximal_link is None else self.module.proximal_link
         self.object = None
         if self.obj is not None:
@@ -283,7 +293,7 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
             raise RuntimeError(f"the episode was truncated by a simulator failure ({self.failure}); call reset()")
         # the envs' one action rule (envs.options): shape (1,), real, finite, then clipped to [-1, 1]
         duty = float(check_action(action, (1,), ("motor duty",))[0])
-        self.module.actuate(duty)
+        self._actuate_channel(duty)
         if self.object is not None:
             self.object.actuate()
         self.sim.step()
@@ -323,7 +333,7 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
 
     def _observation(self) -> np.ndarray:
         m = self.module
-        code, count = m.sense()
+        code, count = self._sense_channel()
         self._code, self._count = code, count
         if self.observation_mode == "raw":
             return np.array([code, count], dtype=np.float32)
@@ -358,7 +368,28 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
         }
         if self.is_thumb:
             info["q_ip"] = m.q[0]
+        if self._faults is not None:
+            info["device_tick"] = self.device_tick
+            info["faults"] = self._faults.active(self.tick)
         return info
+
+    def _actuate_channel(self, duty: float) -> None:
+        """The channel's duty for the coming tick, with the plant faults (envs.faults) around the motor step."""
+        f = self._faults
+        if f is None:
+            self.module.actuate(duty)
+            return
+        f.before_actuate(self.tick + 1, self.bank)
+        self.module.actuate(duty)
+        f.after_actuate(self.tick + 1, self.bank)
+
+    def _sense_channel(self) -> Tuple[int, int]:
+        """(ADC code, encoder count) the device reads at this tick (the faults' view; sets device_tick)."""
+        codes, counts = self.bank.sense()
+        self.device_tick = self.tick
+        if self._faults is not None:
+            self.device_tick = self._faults.readings(self.tick, codes, counts, self.bank.excursion)
+        return int(codes[0]), int(counts[0])
 
     def apply_fingertip_force(self, force: float) -> None:
         """Push on the fingertip for the next step only [N], normal to the distal phalanx's palmar face.

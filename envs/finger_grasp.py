@@ -43,7 +43,7 @@ THUMB_JITTER = 2.0e-3  # m: the thumb's random contact offset along its pad (it 
 class FingerTickReading:
     """What the device reads in one 1 ms tick, plus the host's command of the running step."""
 
-    tick: int  # ticks since reset
+    tick: int  # ticks since reset: the device's tick counter (a tick_overrun fault, envs.faults, makes it jump)
     code: int  # raw ADC code of the SEA potentiometer, 0..2047
     count: int  # SEA encoder count
     action: np.ndarray  # (1,) float32: the step's host action
@@ -165,7 +165,9 @@ or a NaN/inf raises ``ValueError`` (:mod:`envs.options`, the rule of every env).
     (int >= 0), ``observation`` (calibrated, raw), ``sensor_noise``, ``randomise``, ``routing_friction``,
     ``hand``, ``backend``, ``render_mode`` (FingerBench's), ``band`` ((lo, hi) N, 0 < lo < hi < 40),
     ``hold_seconds`` (> 0, default 0.5), ``max_seconds`` (> hold_seconds, default 4.0), ``reward``
-    (:class:`RewardWeights`). Invalid options raise at construction (``TypeError`` / ``ValueError``
+    (:class:`RewardWeights`), ``faults`` (off by default; FingerBench's option, :mod:`envs.faults`: the
+    device controller and the observation see the faulted readings, ``info["faults"]`` the active faults,
+    ``info["device_tick"]`` the device's tick counter). Invalid options raise at construction (``TypeError`` / ``ValueError``
     naming the parameter); ``reset`` takes no options (any key is a ``ValueError``). ``hand`` may be given in its
 dict form (``EnvSpec.to_json`` / ``from_json``). ``render_fps`` equals ``control_hz`` (one frame per step);
 ``render_mode="human"`` needs a display (FingerBench's rule). Copies and pickles raise ``TypeError``, and a
@@ -195,12 +197,12 @@ fresh or spawned process makes it by the module-prefixed id ``"envs:TendonHand/F
                  routing_friction: float = 0.0, hand: HandParams = DEFAULT_HAND, backend: str = "c",
                  render_mode: Optional[str] = None, band: Sequence[float] = DEFAULT_BAND,
                  hold_seconds: float = 0.5, max_seconds: float = 4.0,
-                 reward: RewardWeights = RewardWeights()) -> None:
+                 reward: RewardWeights = RewardWeights(), faults: Any = ()) -> None:
         check_name("observation", observation, OBSERVATIONS)
         # the plant reads raw codes/counts; this env makes its own observation from them
         super().__init__(finger=finger, obj=None, stiffness="rigid", sensor_noise=sensor_noise,
                          randomise=randomise, routing_friction=routing_friction, observation="raw", hand=hand,
-                         render_mode=render_mode, backend=backend)
+                         render_mode=render_mode, backend=backend, faults=faults)
         self.observation_mode = observation
         self.control_hz = check_control_hz(control_hz)
         self.ticks_per_step = TICK_HZ // self.control_hz
@@ -329,7 +331,7 @@ fresh or spawned process makes it by the module-prefixed id ``"envs:TendonHand/F
         self.module.reset()
         self.tick = 0
         self.failure = None
-        code, count = self.module.sense()
+        code, count = self._sense_channel()  # what the device reads (envs.faults), as FingerBench
         self._code, self._count = code, count
         self._codes[:] = code
         self._counts[:] = count
@@ -373,13 +375,13 @@ fresh or spawned process makes it by the module-prefixed id ``"envs:TendonHand/F
         reason = None
         for k in range(self.ticks_per_step):
             if ctrl is not None:
-                duty = float(ctrl(FingerTickReading(self.tick, self._code, self._count, a)))
-            m.actuate(duty)
+                duty = float(ctrl(FingerTickReading(self.device_tick, self._code, self._count, a)))
+            self._actuate_channel(duty)  # FingerBench's: the plant faults around the motor step
             obj.actuate()
             sim.step()
             self.tick += 1
             obj.sense()
-            code, count = m.sense()
+            code, count = self._sense_channel()
             self._code, self._count = code, count
             self._codes[k], self._counts[k] = code, count
             t = float(m.tension)
@@ -475,5 +477,7 @@ fresh or spawned process makes it by the module-prefixed id ``"envs:TendonHand/F
             "hold_time": self.in_band_run / TICK_HZ,
             "calibration": (cal.slope, cal.intercept),
             "reward_terms": dict(self._terms),
+            **({} if self._faults is None else {"device_tick": self.device_tick,
+                                                "faults": self._faults.active(self.tick)}),
         }
 

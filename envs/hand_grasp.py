@@ -4,7 +4,7 @@
 
 from __future__ import annotations
 
-from typing import Optional, Sequence
+from typing import Any, Optional, Sequence
 
 from hand_urdf.params import DEFAULT_HAND, HandParams
 
@@ -24,7 +24,8 @@ class HandGraspEnv(TendonHandEnv):
     one entry name or a list of them), ``jitter`` (placement noise [m], default 5 mm), ``approach_gap``
     [m], and the core env's ``control_hz`` (a divisor of 1000, default 50), ``device_controller``,
     ``observation`` (calibrated, raw), ``preload``, ``sensor_noise``, ``randomise``, ``routing_friction``,
-    ``hand``, ``bank_backend`` (c, python), ``ee_speed``, ``ee_angular_speed``, ``render_mode``.
+    ``hand``, ``bank_backend`` (c, python), ``ee_speed``, ``ee_angular_speed``, ``render_mode``, ``faults``
+    (off by default: injected faults, :mod:`envs.faults`; the core env's **Faults**).
 
     **Version history**
 
@@ -36,12 +37,13 @@ class HandGraspEnv(TendonHandEnv):
                  device_controller: Optional[DeviceController] = None, observation: str = "calibrated",
                  preload: str = "late_pip", sensor_noise: bool = True, randomise: bool = False,
                  routing_friction: float = 0.0, hand: HandParams = DEFAULT_HAND, bank_backend: str = "c",
-                 ee_speed: float = 0.1, ee_angular_speed: float = 0.5, render_mode: Optional[str] = None) -> None:
+                 ee_speed: float = 0.1, ee_angular_speed: float = 0.5, render_mode: Optional[str] = None,
+                 faults: Any = ()) -> None:
         super().__init__(HandGraspTask(objects, jitter, approach_gap), control_hz=control_hz,
                          device_controller=device_controller, observation=observation, preload=preload,
                          sensor_noise=sensor_noise, randomise=randomise, routing_friction=routing_friction,
                          hand=hand, bank_backend=bank_backend, ee_speed=ee_speed,
-                         ee_angular_speed=ee_angular_speed, render_mode=render_mode)
+                         ee_angular_speed=ee_angular_speed, render_mode=render_mode, faults=faults)
 
     def push_object(self, force, duration: float, offset=(0.0, 0.0, 0.0)) -> None:
         """Push the object with ``force`` (3,) [N, world frame] at its centre of mass + ``offset`` (3,) [m]
