@@ -84,5 +84,34 @@ image: | $(BUILD)/image
 $(BUILD)/image:
 	mkdir -p $@
 
+# ---- the core on a Cortex-M7 under QEMU (qemu/, linker script qemu/mps2_an500.ld) ----
+# The same core sources and ARM_CFLAGS as `target` (-mcpu=cortex-m7 -mfpu=fpv5-d16 -mfloat-abi=hard, the
+# FP flags), linked -nostdlib for qemu-system-arm -M mps2-an500, plus the same replay (qemu/psf_replay.c)
+# built for the host. With TRACE=file (trace_io.write_binary's format) both run it and must write the same
+# bytes; the test (tests/test_board_image.py) does this for the golden traces.
+QEMU_C := qemu/startup.c qemu/semihost.c qemu/main.c qemu/psf_replay.c
+QEMU_ELF := $(BUILD)/qemu/psf_replay_m7.elf
+QEMU_RUN = qemu-system-arm -M mps2-an500 -nographic -monitor none -serial none \
+           -semihosting-config enable=on,target=native,arg=psf_replay_m7,arg=$(1),arg=$(2) -kernel $(QEMU_ELF)
+qemu: | $(BUILD)/qemu
+	@set -e; objs=""; for s in $(CORE) $(QEMU_C); do \
+	    o=$(BUILD)/qemu/$$(basename $$s .c).o; \
+	    $(ARM_CC) $(ARM_CFLAGS) -Iqemu -c $$s -o $$o; objs="$$objs $$o"; done; \
+	$(ARM_LD) -r -o $(BUILD)/qemu/psf_core.o $(BUILD)/qemu/psf_finger.o $(BUILD)/qemu/psf_hand.o \
+	    $(BUILD)/qemu/psf_tables.o; \
+	core_undef=$$($(ARM_NM) -u $(BUILD)/qemu/psf_core.o | awk '{print $$2}'); \
+	if [ -n "$$core_undef" ]; then echo "core needs symbols from outside (soft-float/libc): $$core_undef"; exit 1; fi; \
+	$(ARM_CC) -mcpu=cortex-m7 -mthumb -mfpu=fpv5-d16 -mfloat-abi=hard -nostdlib -nostartfiles \
+	    -T qemu/mps2_an500.ld -Wl,--gc-sections -o $(QEMU_ELF) $$objs; \
+	$(CC) $(HOST_CFLAGS) -Iqemu -o $(BUILD)/qemu/psf_replay_host $(CORE) qemu/psf_replay.c qemu/psf_replay_host.c; \
+	echo "qemu: $(QEMU_ELF) and $(BUILD)/qemu/psf_replay_host built; core undefined symbols: none"
+	@if [ -n "$(TRACE)" ]; then set -e; \
+	    $(BUILD)/qemu/psf_replay_host $(TRACE) $(BUILD)/qemu/host.out; \
+	    $(call QEMU_RUN,$(abspath $(TRACE)),$(abspath $(BUILD))/qemu/m7.out); \
+	    cmp $(BUILD)/qemu/host.out $(BUILD)/qemu/m7.out; \
+	    echo "qemu: $(TRACE): Cortex-M7 output bit-identical to the host's ($$(wc -c < $(BUILD)/qemu/host.out) bytes)"; fi
+$(BUILD)/qemu:
+	mkdir -p $@
+
 clean:
 	rm -rf $(BUILD)

@@ -2,7 +2,7 @@
  * HAL, plus the host protocol state (psf_frame.h) that the frames latch.
  *
  * Not written yet (the image links, but a board flashed with it cannot grasp): the ADS1015 driver (I2C)
- * and the six quadrature decoders. Until they exist psf_hal_read_adc returns -1, a code outside the
+ * and the six quadrature decoders. Until they exist psf_hal_read_adc returns PSF_HAL_ADC_FAIL (-1), a code outside the
  * core's valid window [adc_min_valid, adc_max_valid]: every finger that is started faults at once with
  * FAULT_ADC_RANGE and the motor off (psf_fw.h), so a missing sensor can never drive a motor. The
  * calibration is the simulator's nominal one until non-volatile storage is written. */
@@ -14,7 +14,6 @@
 #include "psf_hal.h"
 
 #define STATUS_PERIOD 10u /* ticks between STATUS frames: 100 Hz, twice the host's 50 Hz control rate */
-#define ADC_NO_READING (-1)
 /* nominal eq. (3) calibration and excursion per encoder count of the simulated hand (the values the
  * parity traces in tests/golden use) */
 #define CAL_SLOPE 0.066f
@@ -124,7 +123,7 @@ bool psf_hal_link_poll(uint32_t tick)
 int32_t psf_hal_read_adc(uint32_t channel)
 {
     (void)channel;
-    return ADC_NO_READING;
+    return PSF_HAL_ADC_FAIL;
 }
 
 int32_t psf_hal_read_encoder(uint32_t channel)

@@ -32,7 +32,11 @@ uint32_t psf_hal_overruns(void);
  * frame arrived within PSF_LINK_TIMEOUT_TICKS of tick (psf_frame.h). Call once per tick, first. */
 bool psf_hal_link_poll(uint32_t tick);
 
-int32_t psf_hal_read_adc(uint32_t channel);     /* ADS1015 single-ended code 0..2047 */
+/* ADS1015 single-ended code 0..2047, or PSF_HAL_ADC_FAIL (-1) when no reading was obtained (I2C NACK or
+ * timeout, or no driver): outside every valid window, so the core faults with FAULT_ADC_RANGE and the
+ * motor off instead of acting on a stale value (envs/faults.py's sensor_dropout models it). */
+#define PSF_HAL_ADC_FAIL (-1)
+int32_t psf_hal_read_adc(uint32_t channel);
 int32_t psf_hal_read_encoder(uint32_t channel); /* accumulated quadrature counts */
 void psf_hal_write_pwm(uint32_t channel, float duty); /* duty in [-1, 1], sign = direction */
 /* Per-channel calibration of eq. (3) from non-volatile storage. */
