@@ -33,6 +33,14 @@ typedef enum { PSF_CMD_NONE = 0, PSF_CMD_START = 1, PSF_CMD_PRELOAD = 2, PSF_CMD
 #define PSF_MAX_EVENTS ...
 #define PSF_PIP_ORDER ...
 #define PSF_N_FINGERS ...
+#define PSF_ADC_MAX_CODE ...
+#define PSF_DIST_PERSIST_MAX ...
+typedef enum { PSF_CFG_OK, PSF_CFG_MISSING, PSF_CFG_TABLE_SIZE, PSF_CFG_TABLE_GRID, PSF_CFG_TABLE_VALUES,
+    PSF_CFG_TABLE_ORDER, PSF_CFG_TABLE_CONSTANTS, PSF_CFG_WINDOW, PSF_CFG_SLOPE_WINDOW, PSF_CFG_DELAY,
+    PSF_CFG_PERSIST, PSF_CFG_THRESHOLD, PSF_CFG_SLOPE_ORDER, PSF_CFG_SUPPORT_FRACTION, PSF_CFG_DUTY,
+    PSF_CFG_ADC_LIMITS, PSF_CFG_ENCODER_LIMIT, PSF_CFG_CALIBRATION, PSF_CFG_METRES_PER_COUNT, PSF_CFG_CMC,
+    PSF_CFG_GRASP_CHANNELS, PSF_CFG_GRASP_MIN_CHANNELS, PSF_CFG_GRASP_TOLERANCE, PSF_CFG_GRASP_DWELL,
+    PSF_CFG_GRASP_TIMEOUT, PSF_CFG_GRASP_DROP, ... } psf_cfg_t;
 typedef struct { float x0; float dx; int32_t n; const float *v; } psf_utable_t;
 typedef struct { psf_utable_t t_free; psf_utable_t q1_free; psf_utable_t q2_free; psf_utable_t t_locked;
     psf_utable_t x_locked; float pip_inverse[6]; float pip_inverse_l_max; float k_t; float initial_angle; }
@@ -80,6 +88,11 @@ void psf_thresholds_default(psf_thresholds_t *th);
 int psf_finger_init(psf_finger_t *f, const psf_tables_t *tab, const psf_thresholds_t *th, float cal_slope,
                     float cal_intercept, float metres_per_count);
 void psf_finger_reset(psf_finger_t *f);
+int psf_tables_check(const psf_tables_t *tab);
+int psf_thresholds_check(const psf_thresholds_t *th);
+int psf_finger_check(const psf_tables_t *tab, const psf_thresholds_t *th, float cal_slope, float cal_intercept,
+                     float metres_per_count);
+int psf_grasp_config_check(const psf_grasp_config_t *g);
 void psf_finger_set_preload(psf_finger_t *f, float tension);
 void psf_finger_step(psf_finger_t *f, int32_t code, int32_t counts, uint32_t tick, psf_command_t command,
                      bool pause, psf_tick_out_t *out);

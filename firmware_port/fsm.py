@@ -29,6 +29,17 @@ INT_EST = ("grasp", "rigid")
 TICK_MASK = (1 << 32) - 1  # the C ticks are uint32_t: a Python tick enters modulo 2^32, as the golden model's
 
 
+# psf_cfg_t: the init-time verdicts of the C core (psf_fw.h), code -> name
+CFG_NAMES = {int(getattr(lib, n)): n for n in dir(lib) if n.startswith("PSF_CFG_")}
+
+
+def check_rc(rc: int, what: str) -> None:
+    """ValueError naming the psf_cfg_t rule the C core refused (rc != PSF_CFG_OK)."""
+    if rc != lib.PSF_CFG_OK:
+        raise ValueError(f"the firmware refuses {what}: {CFG_NAMES.get(int(rc), 'unknown code')} ({int(rc)}), "
+                         "see psf_fw.h psf_cfg_t")
+
+
 def extension_is_current() -> bool:
     """True when the compiled extension was built from the C sources as they are now."""
     return ffi.string(lib.psf_source_hash()).decode() == source_hash()
@@ -97,8 +108,7 @@ class FirmwareFingerStateMachine:
         self._out = ffi.new("psf_tick_out_t *")
         rc = lib.psf_finger_init(self._f, self._tab.ptr, self._th, float(F32(calibration_slope)),
                                  float(F32(calibration_intercept)), float(F32(metres_per_count)))
-        if rc != 0:
-            raise ValueError("thresholds do not fit the firmware's fixed buffers (window <= 64, slope_window < 128)")
+        check_rc(rc, "this finger's config")
 
     def reset(self) -> None:
         lib.psf_finger_reset(self._f)
@@ -145,12 +155,11 @@ class FirmwareHandCoordinator:
         self._h = ffi.new("psf_hand_t *")
         self._in = ffi.new("psf_hand_in_t *")
         self._out = ffi.new("psf_hand_out_t *")
-        if lib.psf_hand_init(self._h, self._cfg) != 0 or any(
-                lib.psf_hand_set_thresholds(self._h, i, self._ths[i]) != 0 for i in range(1, N)):
-            raise ValueError("thresholds do not fit the firmware's fixed buffers")
+        check_rc(lib.psf_hand_init(self._h, self._cfg), "this hand's config")
+        for i in range(1, N):
+            check_rc(lib.psf_hand_set_thresholds(self._h, i, self._ths[i]), f"channel {i}'s thresholds")
         self._gcfg = c_grasp_config(grasp)
-        if lib.psf_hand_set_grasp_config(self._h, self._gcfg) != 0:
-            raise ValueError("the C port rejects this grasp config")
+        check_rc(lib.psf_hand_set_grasp_config(self._h, self._gcfg), "this grasp config")
         self._gin = ffi.new("psf_grasp_in_t *")
         self._gout = ffi.new("psf_grasp_out_t *")
 

@@ -177,6 +177,17 @@ HAND_THRESHOLDS: Tuple[Thresholds, ...] = tuple(
     Thresholds(s_rigid=FINGER_S_RIGID) if c != "thumb_ip" else Thresholds() for c in CHANNELS)
 
 
+def check_cmc(cmc_gain: float, cmc_max_duty: float) -> None:
+    """psf_hand_init's CMC rule (PSF_CFG_CMC): the loop gain [duty/count] finite and > 0, the saturation a
+    duty in (0, 1] (as the float32 the firmware holds)."""
+    with np.errstate(over="ignore"):
+        gain, sat = float(F32(cmc_gain)), float(F32(cmc_max_duty))
+    if not (np.isfinite(gain) and gain > 0.0):
+        raise ValueError(f"cmc_gain must be finite and > 0 [duty per count], got {cmc_gain!r}")
+    if not 0.0 < sat <= 1.0:
+        raise ValueError(f"cmc_max_duty must be in (0, 1], got {cmc_max_duty!r}")
+
+
 # CMC encoder: the 12 CPR motor encoder through the 603:1 worm (paper Section II-B) = 20.1 counts/deg
 CMC_COUNTS_PER_DEG = DEFAULT_HAND.motor.encoder_cpr * DEFAULT_HAND.thumb.cmc_worm_ratio / 360.0
 
@@ -236,15 +247,23 @@ class GraspConfig:
     drop_count: int = 2  # channels whose support must be lost: one alone is that finger's slip
 
     def __post_init__(self) -> None:
-        for t in (self.power, self.tripod):
+        # psf_grasp_config_check's rules, in its order (one psf_cfg_t code each)
+        for name, t in (("power", self.power), ("tripod", self.tripod)):
             if not t.channels or any(not 0 <= c < N for c in t.channels) or THUMB_IP not in t.channels:
-                raise ValueError("a grasp type's channels are PSF channels and include the thumb IP")
+                raise ValueError(f"{name}.channels must be PSF channels 0..{N - 1} and include the thumb IP "
+                                 f"({THUMB_IP}), got {t.channels}")
             if not 1 <= t.min_channels <= len(set(t.channels)):
-                raise ValueError("min_channels must be in [1, number of the grasp's channels]")
-        if min(self.cmc_tolerance, self.drop_count) < 0 or min(
-                self.cmc_dwell, self.oppose_timeout, self.close_timeout, self.load_timeout,
-                self.release_timeout, self.drop_count) < 1:
-            raise ValueError("dwell, timeouts and drop_count must be >= 1, the tolerance >= 0")
+                raise ValueError(f"{name}.min_channels must be in [1, number of the grasp's channels], "
+                                 f"got {t.min_channels}")
+        if self.cmc_tolerance < 0:
+            raise ValueError(f"cmc_tolerance must be >= 0, got {self.cmc_tolerance}")
+        if self.cmc_dwell < 1:
+            raise ValueError(f"cmc_dwell must be >= 1, got {self.cmc_dwell}")
+        for name in ("oppose_timeout", "close_timeout", "load_timeout", "release_timeout"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1 [ticks], got {getattr(self, name)}")
+        if self.drop_count < 1:
+            raise ValueError(f"drop_count must be >= 1, got {self.drop_count}")
 
     def of(self, grasp: GraspType) -> GraspTypeConfig:
         return self.power if grasp == GraspType.POWER else self.tripod
@@ -288,6 +307,7 @@ class HandCoordinator:
         ths = per_channel_thresholds(thresholds)
         self.fingers = [FingerStateMachine(tabs[i], calibrations[i][0], calibrations[i][1], metres_per_count,
                                            ths[i]) for i in range(N)]
+        check_cmc(cmc_gain, cmc_max_duty)  # as psf_hand_init: the channels' configs first, then the CMC loop's
         self.cmc_gain = F32(cmc_gain)
         self.cmc_max_duty = F32(cmc_max_duty)
         self.active = [False] * N

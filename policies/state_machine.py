@@ -170,6 +170,109 @@ class TickOutput:
     events: List[Tuple[int, Event]] = field(default_factory=list)
 
 
+# ---------------------------------------------------------------------- configuration checks
+# The firmware's init-time rules (psf_fw.h psf_cfg_t; psf_tables_check, psf_thresholds_check, psf_finger_check),
+# on the float32 values the firmware holds: a config the C core refuses raises ValueError here, naming the field.
+ADC_MAX_CODE = 2047  # ADS1015 single-ended codes 0..2047 (hand_urdf SensorParams.adc_max_code, PSF_ADC_MAX_CODE)
+RING_R = 64  # the firmware's residual ring (PSF_RING_R): the longest RMSE window it holds
+DIST_PERSIST_MAX = (1 << 30) - 1  # the firmware's disturbance counter saturates at 2**30 (PSF_DIST_PERSIST_MAX)
+TABLE_NAMES = ("t_free", "q1_free", "q2_free", "t_locked", "x_locked")
+# thresholds that must be finite and > 0 [N, N/m, m]
+POSITIVE_THRESHOLDS = ("r_prox", "r_dist", "s_load", "s_rigid", "s_instab", "slope_min_dx", "rigid_eval_tension",
+                       "target_tension", "dist_extension", "dist_flexion")
+
+
+def _f32(name: str, value) -> float:
+    """value as the float32 the firmware stores (a non-number is an error naming the field)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    with np.errstate(over="ignore"):
+        return float(F32(value))
+
+
+def _int(name: str, value, lo: int, hi: int) -> None:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    if not lo <= int(value) <= hi:
+        raise ValueError(f"{name} must be in [{lo}, {hi}], got {value}")
+
+
+def _finite_positive(name: str, value) -> None:
+    v = _f32(name, value)
+    if not (np.isfinite(v) and v > 0.0):
+        raise ValueError(f"{name} must be finite and > 0 (as float32), got {value!r}")
+
+
+def check_tables(tables: FingerTables) -> None:
+    """psf_tables_check: every table has >= 1 entry, a finite x0 and a finite dx > 0, finite entries that
+    never decrease (tension, excursion and the joint angles rise along the profile); the PIP inverse, its
+    length range (>= 0), k_t (> 0) and the initial angle finite."""
+    for name in TABLE_NAMES:
+        t = getattr(tables, name)
+        v = np.asarray(t.values, dtype=np.float32)
+        if v.ndim != 1 or v.size < 1:
+            raise ValueError(f"{name} must hold at least one entry, got shape {v.shape}")
+        if not np.isfinite(_f32(f"{name}.x0", t.x0)):
+            raise ValueError(f"{name}.x0 must be finite, got {t.x0!r}")
+        _finite_positive(f"{name}.dx", t.dx)
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"{name} has a non-finite entry at {int(np.argmin(np.isfinite(v)))}")
+        if np.any(v[1:] < v[:-1]):
+            raise ValueError(f"{name} decreases at entry {int(np.argmax(v[1:] < v[:-1])) + 1}")
+    if not all(np.isfinite(_f32("pip_inverse", c)) for c in tables.pip_inverse):
+        raise ValueError("pip_inverse must have finite coefficients")
+    l_max = _f32("pip_inverse_l_max", tables.pip_inverse_l_max)
+    if not (np.isfinite(l_max) and l_max >= 0.0):
+        raise ValueError(f"pip_inverse_l_max must be finite and >= 0, got {tables.pip_inverse_l_max!r}")
+    _finite_positive("k_t", tables.k_t)
+    if not np.isfinite(_f32("initial_angle", tables.initial_angle)):
+        raise ValueError(f"initial_angle must be finite, got {tables.initial_angle!r}")
+
+
+def check_thresholds(th: Thresholds) -> None:
+    """psf_thresholds_check: the windows fit the firmware's rings, delays >= 0, dist_persist in
+    [1, DIST_PERSIST_MAX], the detection thresholds finite and > 0 (blank_excursion >= 0), S_instab < S_rigid,
+    support_lost_fraction in (0, 1), 0 < duty_preload <= duty_close <= 1 and -1 <= duty_open < 0, the ADC
+    limits inside the ADC's codes with min < max, max_counts_per_tick >= 1."""
+    _int("window", th.window, 2, RING_R)
+    _int("slope_window", th.slope_window, 1, RING - 1)
+    _int("type_delay", th.type_delay, 0, 2**31 - 1)
+    _int("hold_settle", th.hold_settle, 0, 2**31 - 1)
+    _int("dist_persist", th.dist_persist, 1, DIST_PERSIST_MAX)
+    for name in POSITIVE_THRESHOLDS:
+        _finite_positive(name, getattr(th, name))
+    blank = _f32("blank_excursion", th.blank_excursion)
+    if not (np.isfinite(blank) and blank >= 0.0):
+        raise ValueError(f"blank_excursion must be finite and >= 0, got {th.blank_excursion!r}")
+    if not isinstance(th.halt_on_soft, (bool, np.bool_)):
+        raise ValueError(f"halt_on_soft must be True or False, got {th.halt_on_soft!r}")
+    if not _f32("s_instab", th.s_instab) < _f32("s_rigid", th.s_rigid):
+        raise ValueError(f"s_instab ({th.s_instab}) must be below s_rigid ({th.s_rigid}): a slope would be both")
+    frac = _f32("support_lost_fraction", th.support_lost_fraction)
+    if not 0.0 < frac < 1.0:
+        raise ValueError(f"support_lost_fraction must be in (0, 1), got {th.support_lost_fraction!r}")
+    close, pre, opn = (_f32(n, getattr(th, n)) for n in ("duty_close", "duty_preload", "duty_open"))
+    if not 0.0 < pre <= close <= 1.0:
+        raise ValueError(f"duty_preload and duty_close must satisfy 0 < duty_preload <= duty_close <= 1, got "
+                         f"{th.duty_preload!r}, {th.duty_close!r}")
+    if not -1.0 <= opn < 0.0:
+        raise ValueError(f"duty_open must be in [-1, 0), got {th.duty_open!r}")
+    _int("adc_min_valid", th.adc_min_valid, 0, ADC_MAX_CODE)
+    _int("adc_max_valid", th.adc_max_valid, 0, ADC_MAX_CODE)
+    if th.adc_min_valid >= th.adc_max_valid:
+        raise ValueError(f"adc_min_valid ({th.adc_min_valid}) must be below adc_max_valid ({th.adc_max_valid})")
+    _int("max_counts_per_tick", th.max_counts_per_tick, 1, 2**31 - 1)
+
+
+def check_calibration(calibration_slope: float, calibration_intercept: float, metres_per_count: float) -> None:
+    """psf_finger_check's calibration rules: eq. (3)'s slope finite and > 0 (tension rises with the code),
+    its intercept finite, metres per encoder count finite and > 0."""
+    _finite_positive("calibration_slope", calibration_slope)
+    if not np.isfinite(_f32("calibration_intercept", calibration_intercept)):
+        raise ValueError(f"calibration_intercept must be finite, got {calibration_intercept!r}")
+    _finite_positive("metres_per_count", metres_per_count)
+
+
 class FingerStateMachine:
     """One PSF channel. ``step(code, counts, tick, command, pause)`` once per 1 ms tick."""
 
@@ -177,6 +280,9 @@ class FingerStateMachine:
                  metres_per_count: float, thresholds: Thresholds = Thresholds(), dtype=np.float32) -> None:
         # float32 is the golden model (the firmware's arithmetic); float64 exists to measure what the
         # single precision changes (tests compare the two on the golden traces)
+        check_tables(tables)  # the firmware's init-time rules: what psf_finger_init refuses raises here
+        check_thresholds(thresholds)
+        check_calibration(calibration_slope, calibration_intercept, metres_per_count)
         self.F = np.dtype(dtype).type
         self.tab = tables.astype(self.F) if self.F is not np.float32 else tables
         self.th = thresholds

@@ -203,7 +203,9 @@ def test_invalid_grasp_configs_are_refused_by_both(bad):
             t.cmc_target, t.channels, t.min_channels = v.cmc_target, v.mask, v.min_channels
         else:
             setattr(c, k, v)
-    assert lib.psf_hand_set_grasp_config(h._h, c) == -1
+    assert lib.psf_hand_set_grasp_config(h._h, c) == {  # psf_cfg_t: one code per rule
+        "power": lib.PSF_CFG_GRASP_CHANNELS, "tripod": lib.PSF_CFG_GRASP_MIN_CHANNELS, "cmc_dwell": lib.PSF_CFG_GRASP_DWELL,
+        "close_timeout": lib.PSF_CFG_GRASP_TIMEOUT, "cmc_tolerance": lib.PSF_CFG_GRASP_TOLERANCE}[next(iter(bad))]
     assert grasp_config_from_c(h._h.grasp.cfg) == good  # left as it was
 
 

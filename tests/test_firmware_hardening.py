@@ -12,7 +12,7 @@ import pytest
 from firmware_port.fsm import FirmwareFingerStateMachine, FirmwareHandCoordinator
 from firmware_port.trace_io import Trace, est_vector, parse_driver_output, replay, write_binary
 from policies.coordinator import HAND_THRESHOLDS, HandCoordinator, HandEvent, load_grasp_trace, replay_grasp
-from policies.reference_tables import build_tables, channel_tables
+from policies.reference_tables import build_tables, cached_channel_tables
 from policies.state_machine import TICK_MOD, Command, Event, FingerStateMachine, State, Thresholds
 
 HERE = Path(__file__).resolve().parent
@@ -92,7 +92,7 @@ def test_the_hand_grasp_layer_across_the_wrap_matches_the_golden_model_bit_for_b
     with np.load(path) as z:
         cal = list(zip(z["cal_slope"].tolist(), z["cal_intercept"].tolist()))
         mpc, orientation = float(z["metres_per_count"]), str(z["orientation"])
-    args = (channel_tables(orientation=orientation), cal, mpc, HAND_THRESHOLDS)
+    args = (cached_channel_tables(orientation), cal, mpc, HAND_THRESHOLDS)
     # ticks 3100-3899 of the recording: idle, GRASP_POWER at 3160, OPPOSED, ALL_CONTACT at 3487, READY at
     # 3813; the wrap falls at 3480, inside CLOSE (whose timeout then counts across it)
     seg = {k: tr[k][3100:3900] for k in ("codes", "counts", "cmc_counts", "command")}
@@ -112,3 +112,211 @@ def test_the_hand_grasp_layer_across_the_wrap_matches_the_golden_model_bit_for_b
     assert np.array_equal(py.duty.view(np.int32), c.duty.view(np.int32))
     assert np.array_equal(py.estimates.view(np.int32), c.estimates.view(np.int32))
     assert np.array_equal(py.estimates.view(np.int32), base.estimates.view(np.int32))
+
+
+# ----------------------------------------------------------------------------- config validation at init
+NAN, INF = float("nan"), float("inf")
+# (field, value, the psf_cfg_t rule it breaks): each case breaks one rule of psf_thresholds_check
+THRESHOLD_CASES = [
+    ("window", 1, "WINDOW"), ("window", 65, "WINDOW"), ("slope_window", 0, "SLOPE_WINDOW"),
+    ("slope_window", 128, "SLOPE_WINDOW"), ("type_delay", -1, "DELAY"), ("hold_settle", -1, "DELAY"),
+    ("dist_persist", 0, "PERSIST"), ("dist_persist", 2**30, "PERSIST"),
+    ("r_prox", 0.0, "THRESHOLD"), ("r_prox", NAN, "THRESHOLD"), ("r_prox", 1e-50, "THRESHOLD"),  # 0 in float32
+    ("r_dist", -1.0, "THRESHOLD"), ("s_load", NAN, "THRESHOLD"), ("s_rigid", INF, "THRESHOLD"),
+    ("s_instab", 0.0, "THRESHOLD"), ("slope_min_dx", 0.0, "THRESHOLD"), ("rigid_eval_tension", -1.0, "THRESHOLD"),
+    ("target_tension", NAN, "THRESHOLD"), ("target_tension", 1e39, "THRESHOLD"),  # inf in float32
+    ("dist_extension", 0.0, "THRESHOLD"), ("dist_flexion", INF, "THRESHOLD"),
+    ("blank_excursion", -1e-3, "THRESHOLD"), ("blank_excursion", NAN, "THRESHOLD"),
+    ("s_instab", 5000.0, "SLOPE_ORDER"), ("s_instab", 4150.0, "SLOPE_ORDER"),
+    ("support_lost_fraction", 0.0, "SUPPORT_FRACTION"), ("support_lost_fraction", 1.0, "SUPPORT_FRACTION"),
+    ("support_lost_fraction", NAN, "SUPPORT_FRACTION"),
+    ("duty_close", 1.5, "DUTY"), ("duty_close", NAN, "DUTY"), ("duty_preload", 0.0, "DUTY"),
+    ("duty_preload", 1.01, "DUTY"), ("duty_open", 0.0, "DUTY"), ("duty_open", -1.5, "DUTY"), ("duty_open", 0.5, "DUTY"),
+    ("adc_min_valid", -1, "ADC_LIMITS"), ("adc_max_valid", 2048, "ADC_LIMITS"), ("adc_min_valid", 2046, "ADC_LIMITS"),
+    ("max_counts_per_tick", 0, "ENCODER_LIMIT"),
+]
+# limits that both accept
+GOOD_THRESHOLDS = [dict(window=2), dict(window=64, slope_window=127), dict(type_delay=0, hold_settle=0, dist_persist=1),
+                   dict(duty_preload=1.0, duty_close=1.0, duty_open=-1.0), dict(adc_min_valid=0, adc_max_valid=2047),
+                   dict(blank_excursion=0.0, s_instab=4149.0), dict(dist_persist=2**30 - 1)]
+CAL = (0.066, -1.0, 4.5e-6)
+
+
+def _c_finger_init(th_c, tab=None, cal=CAL) -> int:
+    from firmware_port.fsm import CTables, ffi, lib
+    keep = CTables(tables()) if tab is None else None
+    f = ffi.new("psf_finger_t *")
+    return int(lib.psf_finger_init(f, keep.ptr if tab is None else tab, th_c, *(float(np.float32(v)) for v in cal)))
+
+
+@pytest.mark.parametrize("name,value,rule", THRESHOLD_CASES, ids=[f"{n}={v}" for n, v, _ in THRESHOLD_CASES])
+def test_every_threshold_rule_gives_the_same_verdict_in_c_and_python(name, value, rule):
+    from firmware_port.fsm import c_thresholds, lib
+    th = Thresholds(**{name: value})
+    with pytest.raises(ValueError, match=name):
+        FingerStateMachine(tables(), *CAL, th)
+    c = c_thresholds(th)
+    code = getattr(lib, f"PSF_CFG_{rule}")
+    assert lib.psf_thresholds_check(c) == code
+    assert _c_finger_init(c) == code
+    with pytest.raises(ValueError, match=f"PSF_CFG_{rule}"):
+        FirmwareFingerStateMachine(tables(), *CAL, th)
+
+
+@pytest.mark.parametrize("kw", GOOD_THRESHOLDS, ids=lambda kw: ",".join(f"{k}={v}" for k, v in kw.items()))
+def test_thresholds_at_the_limits_are_accepted_by_both(kw):
+    th = Thresholds(**kw)
+    FingerStateMachine(tables(), *CAL, th)
+    FirmwareFingerStateMachine(tables(), *CAL, th)
+
+
+def test_non_numbers_are_refused_by_the_golden_model_naming_the_field():
+    for kw in (dict(window=50.0), dict(halt_on_soft="False"), dict(r_prox="0.4"), dict(adc_max_valid=True)):
+        with pytest.raises(ValueError, match=next(iter(kw))):
+            FingerStateMachine(tables(), *CAL, Thresholds(**kw))
+
+
+CAL_CASES = [((0.0, -1.0, 4.5e-6), "calibration_slope", "CALIBRATION"),
+             ((-0.066, -1.0, 4.5e-6), "calibration_slope", "CALIBRATION"),
+             ((NAN, -1.0, 4.5e-6), "calibration_slope", "CALIBRATION"),
+             ((INF, -1.0, 4.5e-6), "calibration_slope", "CALIBRATION"),
+             ((0.066, NAN, 4.5e-6), "calibration_intercept", "CALIBRATION"),
+             ((0.066, -1.0, 0.0), "metres_per_count", "METRES_PER_COUNT"),
+             ((0.066, -1.0, NAN), "metres_per_count", "METRES_PER_COUNT")]
+
+
+@pytest.mark.parametrize("cal,name,rule", CAL_CASES, ids=[f"{n}={c}" for c, n, _ in CAL_CASES])
+def test_every_calibration_rule_gives_the_same_verdict(cal, name, rule):
+    from firmware_port.fsm import c_thresholds, lib
+    with pytest.raises(ValueError, match=name):
+        FingerStateMachine(tables(), *cal, Thresholds())
+    assert _c_finger_init(c_thresholds(Thresholds()), cal=cal) == getattr(lib, f"PSF_CFG_{rule}")
+    with pytest.raises(ValueError, match=f"PSF_CFG_{rule}"):
+        FirmwareFingerStateMachine(tables(), *cal, Thresholds())
+
+
+def _table(name: str, **kw):
+    """The middle finger's tables with one UniformTable changed (values, x0 or dx)."""
+    import dataclasses
+    t = getattr(tables(), name)
+    return dataclasses.replace(tables(), **{name: dataclasses.replace(t, **kw)})
+
+
+def _bad_tables():
+    import dataclasses
+    ref = tables()
+    v = ref.t_free.values.copy()
+    nan_v, dec_v = v.copy(), v.copy()
+    nan_v[100] = np.float32(np.nan)
+    dec_v[300] = dec_v[299] - np.float32(0.01)
+    pip = list(ref.pip_inverse)
+    pip[2] = np.float32(np.nan)
+    return [
+        ("empty", "t_free", _table("t_free", values=np.zeros(0, np.float32)), "TABLE_SIZE"),
+        ("dx0", "q1_free.dx", _table("q1_free", dx=np.float32(0.0)), "TABLE_GRID"),
+        ("dx_nan", "t_locked.dx", _table("t_locked", dx=np.float32(np.nan)), "TABLE_GRID"),
+        ("x0_inf", "x_locked.x0", _table("x_locked", x0=np.float32(np.inf)), "TABLE_GRID"),
+        ("nan_entry", "t_free", _table("t_free", values=nan_v), "TABLE_VALUES"),
+        ("decreasing", "t_free", _table("t_free", values=dec_v), "TABLE_ORDER"),
+        ("q2_decreasing", "q2_free", _table("q2_free", values=ref.q2_free.values[::-1].copy()), "TABLE_ORDER"),
+        ("k_t0", "k_t", dataclasses.replace(ref, k_t=np.float32(0.0)), "TABLE_CONSTANTS"),
+        ("pip_nan", "pip_inverse", dataclasses.replace(ref, pip_inverse=tuple(pip)), "TABLE_CONSTANTS"),
+        ("l_max_neg", "pip_inverse_l_max", dataclasses.replace(ref, pip_inverse_l_max=np.float32(-1e-3)),
+         "TABLE_CONSTANTS"),
+        ("angle_nan", "initial_angle", dataclasses.replace(ref, initial_angle=np.float32(np.nan)), "TABLE_CONSTANTS"),
+    ]
+
+
+@pytest.mark.parametrize("case", range(11))
+def test_every_table_rule_gives_the_same_verdict(case):
+    from firmware_port.fsm import CTables, c_thresholds, lib
+    _, name, tab, rule = _bad_tables()[case]
+    with pytest.raises(ValueError, match=name.split(".")[0]):
+        FingerStateMachine(tab, *CAL, Thresholds())
+    ct = CTables(tab)
+    assert lib.psf_tables_check(ct.ptr) == getattr(lib, f"PSF_CFG_{rule}")
+    assert _c_finger_init(c_thresholds(Thresholds()), tab=ct.ptr) == getattr(lib, f"PSF_CFG_{rule}")
+
+
+def test_a_table_with_no_entries_or_a_negative_count_is_refused_before_any_lookup():
+    """Today's bug: n <= 0 made the lookup read v[-1]. The C struct can say n = 0 or n < 0 with values present."""
+    from firmware_port.fsm import CTables, lib
+    for n in (0, -1, -2**31):
+        ct = CTables(tables())
+        ct.ptr.x_locked.n = n
+        assert lib.psf_tables_check(ct.ptr) == lib.PSF_CFG_TABLE_SIZE
+    ct = CTables(tables())
+    from firmware_port.fsm import ffi
+    ct.ptr.t_locked.v = ffi.NULL
+    assert lib.psf_tables_check(ct.ptr) == lib.PSF_CFG_TABLE_SIZE
+    # the thumb IP's one-entry q2 table is a valid table (a constant)
+    thumb = cached_channel_tables("sideways")[4]
+    assert thumb.q2_free.values.size == 1
+    assert lib.psf_tables_check(CTables(thumb).ptr) == lib.PSF_CFG_OK
+    FingerStateMachine(thumb, *CAL, Thresholds())
+
+
+def test_a_refused_config_leaves_the_running_finger_as_it_was():
+    from firmware_port.fsm import CTables, c_thresholds, ffi, lib
+    tab = CTables(tables())
+    good = c_thresholds(Thresholds())
+    f = ffi.new("psf_finger_t *")
+    out = ffi.new("psf_tick_out_t *")
+    assert lib.psf_finger_init(f, tab.ptr, good, 0.066, -1.0, 4.5e-6) == lib.PSF_CFG_OK
+    lib.psf_finger_step(f, 200, 0, 7, lib.PSF_CMD_START, False, out)
+    before = bytes(ffi.buffer(f))
+    bad = c_thresholds(Thresholds(adc_min_valid=3000))
+    assert lib.psf_finger_init(f, tab.ptr, bad, 0.066, -1.0, 4.5e-6) == lib.PSF_CFG_ADC_LIMITS
+    assert lib.psf_finger_init(f, ffi.NULL, good, 0.066, -1.0, 4.5e-6) == lib.PSF_CFG_MISSING
+    assert bytes(ffi.buffer(f)) == before and f.state == lib.PSF_FREE_FLEXION
+
+
+def _hand_args():
+    return (cached_channel_tables("sideways"), [CAL[:2]] * 5, CAL[2])
+
+
+@pytest.mark.parametrize("kw,name", [(dict(cmc_gain=0.0), "cmc_gain"), (dict(cmc_gain=NAN), "cmc_gain"),
+                                     (dict(cmc_max_duty=0.0), "cmc_max_duty"), (dict(cmc_max_duty=1.5), "cmc_max_duty")])
+def test_the_cmc_loop_rules_give_the_same_verdict(kw, name):
+    with pytest.raises(ValueError, match=name):
+        HandCoordinator(*_hand_args(), **kw)
+    with pytest.raises(ValueError, match="PSF_CFG_CMC"):
+        FirmwareHandCoordinator(*_hand_args(), **kw)
+
+
+def test_one_channels_bad_threshold_or_calibration_refuses_the_hand_in_both():
+    ths = list(HAND_THRESHOLDS)
+    ths[3] = Thresholds(duty_open=0.2)
+    with pytest.raises(ValueError, match="duty_open"):
+        HandCoordinator(cached_channel_tables("sideways"), [CAL[:2]] * 5, CAL[2], tuple(ths))
+    with pytest.raises(ValueError, match="channel 3.*PSF_CFG_DUTY"):
+        FirmwareHandCoordinator(cached_channel_tables("sideways"), [CAL[:2]] * 5, CAL[2], tuple(ths))
+    cals = [CAL[:2]] * 4 + [(0.066, NAN)]
+    with pytest.raises(ValueError, match="calibration_intercept"):
+        HandCoordinator(cached_channel_tables("sideways"), cals, CAL[2])
+    with pytest.raises(ValueError, match="PSF_CFG_CALIBRATION"):
+        FirmwareHandCoordinator(cached_channel_tables("sideways"), cals, CAL[2])
+
+
+def test_the_grasp_config_rules_each_have_their_own_code():
+    from firmware_port.fsm import c_grasp_config, lib
+    from policies.coordinator import GraspConfig
+    for name, rule in (("drop_count", "GRASP_DROP"), ("load_timeout", "GRASP_TIMEOUT"),
+                       ("release_timeout", "GRASP_TIMEOUT"), ("oppose_timeout", "GRASP_TIMEOUT")):
+        with pytest.raises(ValueError, match=name):
+            GraspConfig(**{name: 0})
+        c = c_grasp_config(GraspConfig())
+        setattr(c, name, 0)
+        assert lib.psf_grasp_config_check(c) == getattr(lib, f"PSF_CFG_{rule}")
+
+
+def test_every_psf_cfg_rule_is_exercised_and_the_adc_range_is_the_sensors():
+    from firmware_port.fsm import CFG_NAMES, lib
+    from hand_urdf.params import DEFAULT_HAND
+    from policies.state_machine import ADC_MAX_CODE
+    covered = {r for _, _, r in THRESHOLD_CASES} | {r for _, _, r in CAL_CASES} | {c[3] for c in _bad_tables()}
+    covered |= {"CMC", "GRASP_DROP", "GRASP_TIMEOUT", "MISSING", "OK"}
+    covered |= {"GRASP_CHANNELS", "GRASP_MIN_CHANNELS", "GRASP_DWELL", "GRASP_TOLERANCE"}  # test_coordinator.py
+    assert {n[len("PSF_CFG_"):] for n in CFG_NAMES.values()} == covered
+    assert len(CFG_NAMES) == len(set(CFG_NAMES)) and lib.PSF_CFG_OK == 0  # distinct codes, 0 only for OK
+    assert lib.PSF_ADC_MAX_CODE == ADC_MAX_CODE == DEFAULT_HAND.sensor.adc_max_code

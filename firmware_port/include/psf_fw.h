@@ -121,6 +121,44 @@ typedef struct {
     {50, 75, 0.4f, 1.0f, 2000.0f, 4150.0f, 800.0f, 80, 40.0e-6f, 20.0f, 40.0f, true, 4.0e-3f, 1.0f, 0.3f,    \
      -1.0f, 50, 0.6f, 0.6f, 0.25f, 10, 1, 2046, 40}
 
+/* ---- configuration checks: what psf_finger_init, psf_hand_init, psf_hand_set_thresholds and
+ * psf_hand_set_grasp_config return. 0 accepts the config; each refused rule has its own code, so that a
+ * board can report which one failed (policies/state_machine.py check_* raise ValueError naming the field
+ * on the same rules). A refused config leaves the finger/hand as it was; the board main drives no motor. */
+#define PSF_ADC_MAX_CODE 2047          /* ADS1015 single-ended: codes 0..2047 (hand_urdf SensorParams) */
+#define PSF_DIST_PERSIST_MAX 0x3FFFFFFF /* the C disturbance counter saturates at 2^30 */
+typedef enum {
+    PSF_CFG_OK = 0,
+    PSF_CFG_MISSING = -1,          /* tables or thresholds NULL (e.g. a channel outside 0..4) */
+    PSF_CFG_TABLE_SIZE = -2,       /* a table with n < 1 or no values */
+    PSF_CFG_TABLE_GRID = -3,       /* a table's x0 not finite or dx not finite and > 0 */
+    PSF_CFG_TABLE_VALUES = -4,     /* a table entry not finite */
+    PSF_CFG_TABLE_ORDER = -5,      /* a table decreasing somewhere (tension, excursion, angles rise) */
+    PSF_CFG_TABLE_CONSTANTS = -6,  /* PIP inverse coefficient, initial angle not finite; l_max not finite
+                                    * and >= 0; k_t not finite and > 0 */
+    PSF_CFG_WINDOW = -7,           /* window outside [2, PSF_RING_R] */
+    PSF_CFG_SLOPE_WINDOW = -8,     /* slope_window outside [1, PSF_RING - 1] */
+    PSF_CFG_DELAY = -9,            /* type_delay or hold_settle < 0 */
+    PSF_CFG_PERSIST = -10,         /* dist_persist outside [1, PSF_DIST_PERSIST_MAX] */
+    PSF_CFG_THRESHOLD = -11,       /* r_prox, r_dist, s_load, s_rigid, s_instab, slope_min_dx,
+                                    * rigid_eval_tension, target_tension, dist_extension, dist_flexion not
+                                    * finite and > 0, or blank_excursion not finite and >= 0 */
+    PSF_CFG_SLOPE_ORDER = -12,     /* s_instab >= s_rigid: a loading slope would be both */
+    PSF_CFG_SUPPORT_FRACTION = -13, /* support_lost_fraction outside (0, 1) */
+    PSF_CFG_DUTY = -14,            /* not 0 < duty_preload <= duty_close <= 1 and -1 <= duty_open < 0 */
+    PSF_CFG_ADC_LIMITS = -15,      /* adc_min_valid/adc_max_valid outside [0, PSF_ADC_MAX_CODE] or min >= max */
+    PSF_CFG_ENCODER_LIMIT = -16,   /* max_counts_per_tick < 1 */
+    PSF_CFG_CALIBRATION = -17,     /* cal_slope not finite and > 0, cal_intercept not finite */
+    PSF_CFG_METRES_PER_COUNT = -18, /* metres_per_count not finite and > 0 */
+    PSF_CFG_CMC = -19,             /* cmc_gain not finite and > 0, or cmc_max_duty outside (0, 1] */
+    PSF_CFG_GRASP_CHANNELS = -20,  /* a grasp type's channel mask empty, beyond bit 4, or without the thumb IP */
+    PSF_CFG_GRASP_MIN_CHANNELS = -21, /* min_channels outside [1, channels in the mask] */
+    PSF_CFG_GRASP_TOLERANCE = -22, /* cmc_tolerance < 0 */
+    PSF_CFG_GRASP_DWELL = -23,     /* cmc_dwell < 1 */
+    PSF_CFG_GRASP_TIMEOUT = -24,   /* oppose/close/load/release timeout < 1 */
+    PSF_CFG_GRASP_DROP = -25       /* drop_count < 1 */
+} psf_cfg_t;
+
 /* Estimates (NaN until known), the Python Estimates' fields. */
 typedef struct {
     float x_pc;
@@ -188,8 +226,14 @@ typedef struct {
 
 /* ---- finger ---- */
 void psf_thresholds_default(psf_thresholds_t *th);
-/* 0 on success; -1 if the thresholds do not fit the fixed buffers (window must be in [2, PSF_RING_R],
- * slope_window in [1, PSF_RING - 1]). tab and th must outlive the finger (they are not copied). */
+/* The rules of psf_cfg_t for one part of the config: PSF_CFG_OK or the first rule refused. */
+int psf_tables_check(const psf_tables_t *tab);
+int psf_thresholds_check(const psf_thresholds_t *th);
+/* Everything psf_finger_init checks (tables, thresholds, calibration, in that order), without a finger. */
+int psf_finger_check(const psf_tables_t *tab, const psf_thresholds_t *th, float cal_slope, float cal_intercept,
+                     float metres_per_count);
+/* PSF_CFG_OK, or the psf_cfg_t code of the first refused rule (tables, thresholds, calibration, in that
+ * order); the finger is then left as it was. tab and th must outlive the finger (they are not copied). */
 int psf_finger_init(psf_finger_t *f, const psf_tables_t *tab, const psf_thresholds_t *th, float cal_slope,
                     float cal_intercept, float metres_per_count);
 void psf_finger_reset(psf_finger_t *f);
@@ -343,18 +387,22 @@ typedef struct {
     psf_grasp_t grasp; /* the grasp layer (psf_hand_grasp_step); IDLE after psf_hand_init */
 } psf_hand_t;
 
+/* PSF_CFG_OK, or the psf_cfg_t code of the first refused rule (the channels' tables, thresholds and
+ * calibrations in channel order, then the CMC loop's gain and saturation). */
 int psf_hand_init(psf_hand_t *h, const psf_hand_config_t *cfg);
 void psf_hand_step(psf_hand_t *h, const psf_hand_in_t *in, psf_hand_out_t *out);
 /* The pause input the coordinator gives channel i on the next tick. */
 bool psf_hand_pause_for(const psf_hand_t *h, int32_t i);
 /* Per-channel thresholds (after psf_hand_init, before the first step): channel's finger re-initialised on
- * th with its tables and calibration; 0, or -1 (unchanged) for a channel outside 0..4 or thresholds that do
- * not fit the buffers. th must outlive the hand. */
+ * th with its tables and calibration; 0, or PSF_CFG_MISSING for a channel outside 0..4, or the code of the
+ * refused threshold rule (the finger is then unchanged). th must outlive the hand. */
 int psf_hand_set_thresholds(psf_hand_t *h, int32_t channel, const psf_thresholds_t *th);
 
 /* ---- grasp layer: policies/coordinator.py HandCoordinator.grasp_step (rules in its module docstring) ----
- * psf_hand_init installs psf_grasp_config_default; psf_hand_set_grasp_config replaces it (0, or -1 when
- * the config is invalid: it is then left as it was) and puts the layer back to IDLE. One tick: */
+ * psf_hand_init installs psf_grasp_config_default; psf_hand_set_grasp_config replaces it (0, or the
+ * psf_cfg_t code of the refused rule: it is then left as it was) and puts the layer back to IDLE. */
+int psf_grasp_config_check(const psf_grasp_config_t *g);
+/* One tick: */
 void psf_grasp_config_default(psf_grasp_config_t *g);
 int psf_hand_set_grasp_config(psf_hand_t *h, const psf_grasp_config_t *g);
 void psf_hand_grasp_step(psf_hand_t *h, const psf_grasp_in_t *in, psf_grasp_out_t *out);

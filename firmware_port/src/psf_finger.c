@@ -123,12 +123,129 @@ void psf_finger_reset(psf_finger_t *f)
     }
 }
 
+/* ---- configuration checks (psf_cfg_t; the Python check_* functions apply the same rules) ----
+ * finite without libm: x - x is 0 for every finite x and NaN for NaN and +-inf (no fast-math: see psf_fw.h) */
+static bool finite(float x)
+{
+    return (x - x) == 0.0f;
+}
+
+static bool finite_pos(float x)
+{
+    return finite(x) && x > 0.0f;
+}
+
+static int utable_check(const psf_utable_t *t)
+{
+    int32_t i;
+    if (t->n < 1 || t->v == (const float *)0) {
+        return PSF_CFG_TABLE_SIZE; /* the lookup reads v[0] and v[n - 1] */
+    }
+    if (!finite(t->x0) || !finite_pos(t->dx)) {
+        return PSF_CFG_TABLE_GRID;
+    }
+    for (i = 0; i < t->n; ++i) {
+        if (!finite(t->v[i])) {
+            return PSF_CFG_TABLE_VALUES;
+        }
+    }
+    for (i = 1; i < t->n; ++i) {
+        if (t->v[i] < t->v[i - 1]) {
+            return PSF_CFG_TABLE_ORDER;
+        }
+    }
+    return PSF_CFG_OK;
+}
+
+int psf_tables_check(const psf_tables_t *tab)
+{
+    int32_t k;
+    /* one call per table: an initialised local array of their addresses may become a memcpy call */
+    int rc = utable_check(&tab->t_free);
+    rc = (rc == PSF_CFG_OK) ? utable_check(&tab->q1_free) : rc;
+    rc = (rc == PSF_CFG_OK) ? utable_check(&tab->q2_free) : rc;
+    rc = (rc == PSF_CFG_OK) ? utable_check(&tab->t_locked) : rc;
+    rc = (rc == PSF_CFG_OK) ? utable_check(&tab->x_locked) : rc;
+    if (rc != PSF_CFG_OK) {
+        return rc;
+    }
+    for (k = 0; k <= PSF_PIP_ORDER; ++k) {
+        if (!finite(tab->pip_inverse[k])) {
+            return PSF_CFG_TABLE_CONSTANTS;
+        }
+    }
+    if (!finite(tab->pip_inverse_l_max) || tab->pip_inverse_l_max < 0.0f || !finite_pos(tab->k_t) ||
+        !finite(tab->initial_angle)) {
+        return PSF_CFG_TABLE_CONSTANTS;
+    }
+    return PSF_CFG_OK;
+}
+
+int psf_thresholds_check(const psf_thresholds_t *th)
+{
+    if (th->window < 2 || th->window > PSF_RING_R) {
+        return PSF_CFG_WINDOW; /* the residual ring holds PSF_RING_R samples */
+    }
+    if (th->slope_window < 1 || th->slope_window >= PSF_RING) {
+        return PSF_CFG_SLOPE_WINDOW;
+    }
+    if (th->type_delay < 0 || th->hold_settle < 0) {
+        return PSF_CFG_DELAY; /* compared with modular (unsigned) tick differences */
+    }
+    if (th->dist_persist < 1 || th->dist_persist > PSF_DIST_PERSIST_MAX) {
+        return PSF_CFG_PERSIST;
+    }
+    if (!finite_pos(th->r_prox) || !finite_pos(th->r_dist) || !finite_pos(th->s_load) || !finite_pos(th->s_rigid) ||
+        !finite_pos(th->s_instab) || !finite_pos(th->slope_min_dx) || !finite_pos(th->rigid_eval_tension) ||
+        !finite_pos(th->target_tension) || !finite_pos(th->dist_extension) || !finite_pos(th->dist_flexion) ||
+        !finite(th->blank_excursion) || th->blank_excursion < 0.0f) {
+        return PSF_CFG_THRESHOLD;
+    }
+    if (th->s_instab >= th->s_rigid) {
+        return PSF_CFG_SLOPE_ORDER;
+    }
+    if (!(th->support_lost_fraction > 0.0f && th->support_lost_fraction < 1.0f)) {
+        return PSF_CFG_SUPPORT_FRACTION; /* also refuses NaN */
+    }
+    if (!(th->duty_preload > 0.0f && th->duty_preload <= th->duty_close && th->duty_close <= 1.0f &&
+          th->duty_open >= -1.0f && th->duty_open < 0.0f)) {
+        return PSF_CFG_DUTY;
+    }
+    if (th->adc_min_valid < 0 || th->adc_max_valid > PSF_ADC_MAX_CODE || th->adc_min_valid >= th->adc_max_valid) {
+        return PSF_CFG_ADC_LIMITS;
+    }
+    if (th->max_counts_per_tick < 1) {
+        return PSF_CFG_ENCODER_LIMIT;
+    }
+    return PSF_CFG_OK;
+}
+
+int psf_finger_check(const psf_tables_t *tab, const psf_thresholds_t *th, float cal_slope, float cal_intercept,
+                     float metres_per_count)
+{
+    int rc;
+    if (tab == (const psf_tables_t *)0 || th == (const psf_thresholds_t *)0) {
+        return PSF_CFG_MISSING; /* no tables (psf_tables_channel of a channel the hand lacks) */
+    }
+    rc = psf_tables_check(tab);
+    if (rc == PSF_CFG_OK) {
+        rc = psf_thresholds_check(th);
+    }
+    if (rc == PSF_CFG_OK && (!finite_pos(cal_slope) || !finite(cal_intercept))) {
+        rc = PSF_CFG_CALIBRATION; /* eq. (3): tension rises with the code */
+    }
+    if (rc == PSF_CFG_OK && !finite_pos(metres_per_count)) {
+        rc = PSF_CFG_METRES_PER_COUNT;
+    }
+    return rc;
+}
+
 int psf_finger_init(psf_finger_t *f, const psf_tables_t *tab, const psf_thresholds_t *th, float cal_slope,
                     float cal_intercept, float metres_per_count)
 {
-    if (tab == (const psf_tables_t *)0 || th->window < 2 || th->window > PSF_RING_R || th->slope_window < 1 ||
-        th->slope_window >= PSF_RING) {
-        return -1; /* no tables (psf_tables_channel of a channel the hand lacks) or buffers too small */
+    const int rc = psf_finger_check(tab, th, cal_slope, cal_intercept, metres_per_count);
+    if (rc != PSF_CFG_OK) {
+        return rc; /* the finger is left as it was */
     }
     f->tab = tab;
     f->th = th;

@@ -21,14 +21,29 @@ static void grasp_reset(psf_grasp_t *g)
     }
 }
 
+/* cmc_gain: duty per count of error, finite > 0; cmc_max_duty: a duty, in (0, 1] (also refuses NaN) */
+static bool cmc_valid(float gain, float max_duty)
+{
+    return (gain - gain) == 0.0f && gain > 0.0f && max_duty > 0.0f && max_duty <= 1.0f;
+}
+
 int psf_hand_init(psf_hand_t *h, const psf_hand_config_t *cfg)
 {
     int32_t i;
+    int rc;
+    /* every channel checked before any is touched: a refused config leaves the hand as it was */
     for (i = 0; i < PSF_N_FINGERS; ++i) {
-        if (psf_finger_init(&h->finger[i], cfg->tab[i], cfg->th, cfg->cal_slope[i], cfg->cal_intercept[i],
-                            cfg->metres_per_count) != 0) {
-            return -1;
+        rc = psf_finger_check(cfg->tab[i], cfg->th, cfg->cal_slope[i], cfg->cal_intercept[i], cfg->metres_per_count);
+        if (rc != PSF_CFG_OK) {
+            return rc;
         }
+    }
+    if (!cmc_valid(cfg->cmc_gain, cfg->cmc_max_duty)) {
+        return PSF_CFG_CMC;
+    }
+    for (i = 0; i < PSF_N_FINGERS; ++i) {
+        (void)psf_finger_init(&h->finger[i], cfg->tab[i], cfg->th, cfg->cal_slope[i], cfg->cal_intercept[i],
+                              cfg->metres_per_count); /* checked above */
         h->active[i] = false;
         h->contacted[i] = false;
     }
@@ -45,10 +60,10 @@ int psf_hand_set_thresholds(psf_hand_t *h, int32_t channel, const psf_thresholds
 {
     psf_finger_t *f;
     if (channel < 0 || channel >= PSF_N_FINGERS) {
-        return -1;
+        return PSF_CFG_MISSING;
     }
     f = &h->finger[channel];
-    return psf_finger_init(f, f->tab, th, f->cal_a, f->cal_b, f->mpc); /* -1 leaves the finger as it was */
+    return psf_finger_init(f, f->tab, th, f->cal_a, f->cal_b, f->mpc); /* a refusal leaves the finger as it was */
 }
 
 bool psf_hand_pause_for(const psf_hand_t *h, int32_t i)
@@ -141,27 +156,39 @@ static int32_t popcount5(uint32_t m)
     return n;
 }
 
-/* GraspConfig.__post_init__'s checks. */
-static bool grasp_config_valid(const psf_grasp_config_t *g)
+/* GraspConfig.__post_init__'s checks, one psf_cfg_t code per rule. */
+int psf_grasp_config_check(const psf_grasp_config_t *g)
 {
     int32_t k;
     for (k = 0; k < 2; ++k) {
         const psf_grasp_type_config_t *t = &g->type[k];
         if (t->channels == 0u || (t->channels & ~0x1Fu) != 0u || (t->channels & (1u << PSF_THUMB_IP)) == 0u) {
-            return false;
+            return PSF_CFG_GRASP_CHANNELS;
         }
         if (t->min_channels < 1 || t->min_channels > popcount5(t->channels)) {
-            return false;
+            return PSF_CFG_GRASP_MIN_CHANNELS;
         }
     }
-    return g->cmc_tolerance >= 0 && g->cmc_dwell >= 1 && g->oppose_timeout >= 1 && g->close_timeout >= 1 &&
-           g->load_timeout >= 1 && g->release_timeout >= 1 && g->drop_count >= 1;
+    if (g->cmc_tolerance < 0) {
+        return PSF_CFG_GRASP_TOLERANCE;
+    }
+    if (g->cmc_dwell < 1) {
+        return PSF_CFG_GRASP_DWELL;
+    }
+    if (g->oppose_timeout < 1 || g->close_timeout < 1 || g->load_timeout < 1 || g->release_timeout < 1) {
+        return PSF_CFG_GRASP_TIMEOUT;
+    }
+    if (g->drop_count < 1) {
+        return PSF_CFG_GRASP_DROP;
+    }
+    return PSF_CFG_OK;
 }
 
 int psf_hand_set_grasp_config(psf_hand_t *h, const psf_grasp_config_t *g)
 {
-    if (!grasp_config_valid(g)) {
-        return -1;
+    const int rc = psf_grasp_config_check(g);
+    if (rc != PSF_CFG_OK) {
+        return rc;
     }
     h->grasp.cfg = *g;
     grasp_reset(&h->grasp);
