@@ -4,6 +4,7 @@
 #   make -C firmware_port target   Cortex-M7 cross build, libc-free check, size report
 #   make -C firmware_port image    Teensy 4.1 board image (board/): ELF + Intel hex, size per memory region
 #   make -C firmware_port qemu     the core on a Cortex-M7 under qemu-system-arm (mps2-an500): qemu/
+#   make -C firmware_port boardsim board/main.c + hal.c on the host over board/sim_board.c (fail-safe tests)
 BUILD ?= build
 CORE := src/psf_finger.c src/psf_hand.c src/psf_tables.c
 WARN := -std=c99 -pedantic -Wall -Wextra -Werror -Wdouble-promotion -Wconversion -Wshadow -Wstrict-prototypes
@@ -26,7 +27,7 @@ HAL_SYMS := psf_hal_calibration psf_hal_cmc_target psf_hal_hand_command psf_hal_
             psf_hal_write_pwm psf_hal_init psf_hal_watchdog_start psf_hal_outputs_off psf_hal_tick_done \
             psf_hal_link_poll psf_hal_report_init_fault
 
-.PHONY: all host asan target image qemu clean
+.PHONY: all host asan target image qemu boardsim clean
 all: host
 
 $(BUILD)/host:
@@ -63,7 +64,8 @@ target: | $(BUILD)/target
 # Linked with -nostdlib: no libc, no libgcc, no crt0; an undefined symbol is a link error, so the image is
 # libc-free by construction. The size report gives flash (image length incl. boot headers and .data's load
 # image) and DTCM (.data + .bss: the core's state) against their regions.
-BOARD_C := board/startup.c board/boot_header.c board/tick.c board/pwm.c board/link.c board/hal.c board/main.c \
+BOARD_C := board/startup.c board/boot_header.c board/tick.c board/pwm.c board/sensors.c board/link.c board/hal.c \
+           board/main.c \
            src/psf_frame.c
 IMAGE := $(BUILD)/image/psf_teensy41.elf
 image: | $(BUILD)/image
@@ -112,6 +114,12 @@ qemu: | $(BUILD)/qemu
 	    echo "qemu: $(TRACE): Cortex-M7 output bit-identical to the host's ($$(wc -c < $(BUILD)/qemu/host.out) bytes)"; fi
 $(BUILD)/qemu:
 	mkdir -p $@
+
+# ---- board/main.c and board/hal.c on the host, over board/sim_board.c (scripted link, minimal plant) ----
+boardsim: $(BUILD)/host/psf_board_sim
+$(BUILD)/host/psf_board_sim: $(CORE) src/psf_frame.c board/hal.c board/main.c board/sim_board.c board/board.h \
+                             include/psf_fw.h include/psf_hal.h include/psf_frame.h | $(BUILD)/host
+	$(CC) $(HOST_CFLAGS) -Iboard -o $@ $(CORE) src/psf_frame.c board/hal.c board/main.c board/sim_board.c
 
 clean:
 	rm -rf $(BUILD)

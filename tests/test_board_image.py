@@ -343,6 +343,75 @@ def test_no_valid_frame_for_the_timeout_turns_the_outputs_off(frame_lib):
     assert all(s != OK for s, _ in feed(lib, p, frame_ref(HAND, bytes([9])) + frame_ref(FINGERS, b"\x01")))
 
 
+# ----------------------------------------------------------------------------- the board main on the host
+# board/main.c and board/hal.c unchanged, over board/sim_board.c (scenarios and plant in its docstring)
+LAST_HEARTBEAT = 290  # sim_board.c's "link" scenario: the host's last frame before its silence
+FAULT_TICK_GAP = 17
+LINK_OK, INIT_FAULT = 0x01, 0x02
+
+
+@pytest.fixture(scope="module")
+def board_sim(tmp_path_factory):
+    build = tmp_path_factory.mktemp("board_sim")
+    r = make("boardsim", build)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return build / "host" / "psf_board_sim"
+
+
+def run_sim(sim: Path, scenario: str) -> dict:
+    r = subprocess.run([str(sim)], capture_output=True, text=True, timeout=60,
+                       env={"PSF_SIM_SCENARIO": scenario, "PATH": "/usr/bin:/bin"})
+    assert r.returncode == 0, r.stderr
+    out: dict = {"drive": [], "events": [], "status": []}
+    for line in r.stdout.splitlines():
+        p = line.split()
+        if p[0] == "D":
+            out["drive"].append((int(p[1]), int(p[2]), float(p[3])))
+        elif p[0] == "E":
+            out["events"].append((int(p[1]), int(p[2]), int(p[3])))
+        elif p[0] == "S":
+            out["status"].append((int(p[1]), int(p[2])))
+        elif p[0] == "SUMMARY":
+            out.update({k: int(v) for k, v in (kv.split("=") for kv in p[1:])})
+    return out
+
+
+def test_board_main_drives_only_while_host_frames_arrive_and_stops_the_finger_on_a_lost_link(board_sim):
+    o = run_sim(board_sim, "link")
+    assert o["first_drive"] == 10  # the START frame's tick: latched and applied in the same tick
+    assert o["drive"][0] == (10, 0, 1.0)  # channel 0 at full duty (FREE_FLEXION)
+    # the last valid frame at 290: outputs allowed through 290 + 99, off from 290 + TIMEOUT on
+    assert o["last_drive"] == LAST_HEARTBEAT + TIMEOUT - 1
+    assert (LAST_HEARTBEAT + TIMEOUT, 0, 0.0) in o["drive"]
+    # the link is back from 450, but the drop sent STOP: the finger does not resume by itself
+    assert all(t < LAST_HEARTBEAT + TIMEOUT for t, _c, d in o["drive"] if d != 0.0)
+    flags = {t: f for t, f in o["status"]}
+    assert flags[LAST_HEARTBEAT + 90] & LINK_OK and not flags[LAST_HEARTBEAT + TIMEOUT] & LINK_OK
+    assert flags[500] & LINK_OK
+    assert o["done"] == o["ticks"] == 600 and o["wdog"] == 0  # fed once per tick, started before the first
+
+
+def test_board_main_never_drives_without_a_host(board_sim):
+    o = run_sim(board_sim, "silent")
+    assert o["first_drive"] == -1 and o["drive"] == []
+    assert all(not f & LINK_OK for _t, f in o["status"])
+
+
+@pytest.mark.parametrize("scenario", ["fpscr", "badcal"])
+def test_board_main_keeps_outputs_off_on_an_init_failure_and_still_feeds_the_watchdog(board_sim, scenario):
+    o = run_sim(board_sim, scenario)  # fpscr: psf_hal_init fails; badcal: psf_hand_init refuses a NaN slope
+    assert o["first_drive"] == -1 and o["drive"] == []  # even with the host's START frame at tick 10
+    assert o["status"] and all(f & INIT_FAULT for _t, f in o["status"])
+    assert o["done"] == o["ticks"] and o["wdog"] == 0  # deliberately fed: no reset loop (board/main.c)
+
+
+def test_a_tick_overrun_is_counted_skipped_and_faults_the_core_on_the_gap(board_sim):
+    o = run_sim(board_sim, "overrun")
+    assert o["overruns"] == 1 and o["done"] == o["ticks"] - 1  # tick 201 never ran
+    assert (202, 0, FAULT_TICK_GAP) in o["events"]  # the started finger sees 200 -> 202
+    assert o["last_drive"] == 200 and (202, 0, 0.0) in o["drive"]
+
+
 # ----------------------------------------------------------------------------- the core under QEMU
 @pytest.fixture(scope="module")
 def qemu_build(tmp_path_factory):

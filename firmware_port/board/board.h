@@ -1,5 +1,7 @@
-/* Board-internal interface between the Teensy 4.1 board files (startup, tick, pwm, link, hal). The core
- * never includes it: the core sees only psf_hal.h. */
+/* Board-internal interface between the Teensy 4.1 board files (startup, tick, pwm, sensors, link) and
+ * hal.c, which builds psf_hal.h on it without touching a register. The core never includes it: the core
+ * sees only psf_hal.h. board/sim_board.c implements the same interface on the host, so that the tests run
+ * board/main.c and board/hal.c unchanged (tests/test_board_image.py). */
 #ifndef BOARD_H
 #define BOARD_H
 
@@ -23,6 +25,12 @@ void board_tick_done(void);
 uint32_t board_tick_overruns(void);
 void board_watchdog_start(void);
 void board_systick_isr(void);
+
+/* sensors.c: the ADS1015 codes and encoder counts, and the channels' calibration */
+int32_t board_adc_read(uint32_t channel);
+int32_t board_encoder_read(uint32_t channel);
+void board_calibration(uint32_t channel, float *slope, float *intercept);
+float board_metres_per_count(void);
 
 /* link.c: LPUART6 at 1 Mbaud, interrupt-driven ring buffers */
 void board_link_init(void);

@@ -1,11 +1,6 @@
-/* psf_hal.h for the Teensy 4.1 hand board: the board files (tick, pwm, link, startup) behind the core's
- * HAL, plus the host protocol state (psf_frame.h) that the frames latch.
- *
- * Not written yet (the image links, but a board flashed with it cannot grasp): the ADS1015 driver (I2C)
- * and the six quadrature decoders. Until they exist psf_hal_read_adc returns PSF_HAL_ADC_FAIL (-1), a code outside the
- * core's valid window [adc_min_valid, adc_max_valid]: every finger that is started faults at once with
- * FAULT_ADC_RANGE and the motor off (psf_fw.h), so a missing sensor can never drive a motor. The
- * calibration is the simulator's nominal one until non-volatile storage is written. */
+/* psf_hal.h for the Teensy 4.1 hand board: the host protocol (frames of psf_frame.h, the link timeout,
+ * latched commands, STATUS and EVENT reports) over the board files' interface (board.h). Hardware-free:
+ * every register access is in the board files, so the tests build this file with board/sim_board.c. */
 #include <stdbool.h>
 #include <stdint.h>
 
@@ -14,11 +9,6 @@
 #include "psf_hal.h"
 
 #define STATUS_PERIOD 10u /* ticks between STATUS frames: 100 Hz, twice the host's 50 Hz control rate */
-/* nominal eq. (3) calibration and excursion per encoder count of the simulated hand (the values the
- * parity traces in tests/golden use) */
-#define CAL_SLOPE 0.066f
-#define CAL_INTERCEPT (-1.0f)
-#define METRES_PER_COUNT 4.5e-6f
 
 static psf_frame_parser_t g_parser;
 static psf_link_t g_link;
@@ -122,14 +112,12 @@ bool psf_hal_link_poll(uint32_t tick)
 
 int32_t psf_hal_read_adc(uint32_t channel)
 {
-    (void)channel;
-    return PSF_HAL_ADC_FAIL;
+    return board_adc_read(channel);
 }
 
 int32_t psf_hal_read_encoder(uint32_t channel)
 {
-    (void)channel;
-    return 0;
+    return board_encoder_read(channel);
 }
 
 void psf_hal_write_pwm(uint32_t channel, float duty)
@@ -139,14 +127,12 @@ void psf_hal_write_pwm(uint32_t channel, float duty)
 
 void psf_hal_calibration(uint32_t channel, float *slope, float *intercept)
 {
-    (void)channel;
-    *slope = CAL_SLOPE;
-    *intercept = CAL_INTERCEPT;
+    board_calibration(channel, slope, intercept);
 }
 
 float psf_hal_metres_per_count(void)
 {
-    return METRES_PER_COUNT;
+    return board_metres_per_count();
 }
 
 psf_command_t psf_hal_host_command(uint32_t channel)

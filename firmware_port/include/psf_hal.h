@@ -1,6 +1,7 @@
 /* Board hardware abstraction: what the core never touches. Implemented by the board support package
- * (board/hal.c for the Teensy 4.1: SysTick tick, RTWDOG, FlexPWM + H-bridges, LPUART6 host link with the
- * frame of psf_frame.h; the ADS1015 and quadrature decoder drivers are not written yet, see board/hal.c);
+ * (board/hal.c for the Teensy 4.1 over the board files: SysTick tick, RTWDOG, FlexPWM + H-bridges, LPUART6
+ * host link with the frame of psf_frame.h; the ADS1015 and quadrature decoder drivers are not written yet,
+ * see board/sensors.c);
  * board/main.c wires it to the core. Channels 0..4 are the PSF modules (index, middle, ring, little,
  * thumb IP), 5 the thumb CMC. Ticks are the board's free-running 1 kHz counter, modulo 2^32. */
 #ifndef PSF_HAL_H

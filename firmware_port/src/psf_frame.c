@@ -52,7 +52,10 @@ int32_t psf_frame_payload_len(uint8_t cmd)
     }
 }
 
-/* Value ranges of a frame whose length is already the command's. */
+/* Value ranges of a frame whose length is already the command's. A value outside an enum's range must
+ * never reach the core: arm-none-eabi uses the AAPCS's variable-size enums (psf_command_t is one byte on
+ * the target, four on x86-64), so the conversion of e.g. 0x104 gives STOP on the Teensy and no command on
+ * the host; found when a misaligned trace made the QEMU and host runs differ (qemu/, test_board_image). */
 static bool payload_valid(const psf_frame_t *f)
 {
     uint32_t i;

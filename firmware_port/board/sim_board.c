@@ -1,0 +1,212 @@
+/* Host double of the board files (board.h) for the tests: board/main.c, board/hal.c, src/psf_frame.c and
+ * the core run unchanged on the host against a scripted host link and a minimal plant, so that the
+ * board's fail-safe rules are exercised by the test suite (tests/test_board_image.py). Never in the image.
+ *
+ * Plant: every channel reads ADC code 200 +- 1 LSB of noise (a valid reading, 12 N by the nominal eq. (3)
+ * calibration; the noise keeps the stuck-ADC rule quiet, as a real converter does) and its encoder turns
+ * 5 counts per tick while the channel is driven at |duty| >= 0.5 (the free-flexion rate of
+ * test_firmware_build's fault test), so a started finger drives at full duty until the core decides
+ * otherwise.
+ * Scenario (environment PSF_SIM_SCENARIO):
+ *   link     START for channel 0 at tick 10, HEARTBEAT every 20 ticks to tick 290, silence to 449,
+ *            HEARTBEAT again every 20 ticks from 450; 600 ticks
+ *   silent   no frame at all; 300 ticks
+ *   fpscr    as link, but the FPU is not at its reset mode (psf_hal_init fails)
+ *   badcal   as link, but channel 2's calibration slope is NaN (psf_hand_init refuses the config)
+ *   overrun  as link, but the work of tick 200 overruns: tick 201 is skipped
+ * Output on stdout: "D tick channel duty" whenever a channel's applied output changes, "E tick source
+ * event" per EVENT frame, "S tick flags" per STATUS frame, then one "SUMMARY key=value ..." line. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "board.h"
+#include "psf_frame.h"
+
+#define N_CH 6u
+#define SIM_CODE 200
+
+static uint32_t g_tick;
+static uint32_t g_end = 600u;
+static uint32_t g_overruns;
+static uint32_t g_done;
+static uint32_t g_wdog_tick = 0xFFFFFFFFu;
+static uint32_t g_first_drive = 0xFFFFFFFFu;
+static uint32_t g_last_drive = 0xFFFFFFFFu;
+static float g_duty[N_CH];
+static float g_logged[N_CH];
+static int g_enabled;
+static int32_t g_counts[N_CH];
+static char g_scenario[16] = "link";
+static uint8_t g_rx[64];
+static uint32_t g_rx_n;
+static uint32_t g_rx_i;
+
+static void log_outputs(void)
+{
+    uint32_t c;
+    for (c = 0u; c < N_CH; ++c) {
+        const float applied = g_enabled ? g_duty[c] : 0.0f;
+        if (applied != g_logged[c]) {
+            printf("D %u %u %.9g\n", g_tick, c, (double)applied);
+            g_logged[c] = applied;
+        }
+        if (applied != 0.0f) {
+            if (g_first_drive == 0xFFFFFFFFu) {
+                g_first_drive = g_tick;
+            }
+            g_last_drive = g_tick;
+        }
+    }
+}
+
+static void queue_frame(uint8_t cmd, const uint8_t *payload, uint8_t len)
+{
+    g_rx_n = psf_frame_encode(cmd, payload, len, g_rx);
+    g_rx_i = 0u;
+}
+
+/* the host's frames for this tick, by scenario */
+static void host_frames(void)
+{
+    static const uint8_t start0[5] = {1u, 0u, 0u, 0u, 0u}; /* PSF_CMD_START for channel 0 */
+    if (strcmp(g_scenario, "silent") == 0) {
+        return;
+    }
+    if (g_tick == 10u) {
+        queue_frame(PSF_FRAME_FINGERS, start0, 5u);
+    } else if (g_tick % 20u == 10u && (g_tick <= 290u || g_tick >= 450u)) {
+        queue_frame(PSF_FRAME_HEARTBEAT, 0, 0u);
+    }
+}
+
+uint32_t board_tick_wait(void)
+{
+    if (g_tick > 0u) {
+        log_outputs(); /* what the previous tick left on the outputs */
+    }
+    if (g_tick >= g_end) {
+        printf("SUMMARY ticks=%u done=%u overruns=%u wdog=%d first_drive=%d last_drive=%d\n", g_tick, g_done,
+               g_overruns, g_wdog_tick == 0xFFFFFFFFu ? -1 : (int)g_wdog_tick,
+               g_first_drive == 0xFFFFFFFFu ? -1 : (int)g_first_drive,
+               g_last_drive == 0xFFFFFFFFu ? -1 : (int)g_last_drive);
+        exit(0);
+    }
+    if (strcmp(g_scenario, "overrun") == 0 && g_tick == 200u) {
+        ++g_overruns; /* tick 200's work ran into 201: board/tick.c skips 201 */
+        g_tick += 2u;
+    } else {
+        ++g_tick;
+    }
+    host_frames();
+    return g_tick;
+}
+
+void board_tick_done(void)
+{
+    ++g_done;
+}
+
+uint32_t board_tick_overruns(void)
+{
+    return g_overruns;
+}
+
+void board_tick_start(void)
+{
+    const char *s = getenv("PSF_SIM_SCENARIO");
+    if (s != NULL && strlen(s) < sizeof g_scenario) {
+        strcpy(g_scenario, s);
+    }
+    g_end = strcmp(g_scenario, "silent") == 0 ? 300u : 600u;
+}
+
+void board_watchdog_start(void)
+{
+    g_wdog_tick = g_tick;
+}
+
+void board_systick_isr(void)
+{
+}
+
+bool board_fpscr_at_reset(void)
+{
+    return strcmp(g_scenario, "fpscr") != 0;
+}
+
+void board_pwm_init(void)
+{
+    board_pwm_off();
+}
+
+void board_pwm_off(void)
+{
+    uint32_t c;
+    g_enabled = 0;
+    for (c = 0u; c < N_CH; ++c) {
+        g_duty[c] = 0.0f;
+    }
+}
+
+void board_pwm_write(uint32_t channel, float duty)
+{
+    if (channel >= N_CH) {
+        return;
+    }
+    g_duty[channel] = duty;
+    g_enabled = 1;
+    g_counts[channel] += duty >= 0.5f ? 5 : duty <= -0.5f ? -5 : 0;
+}
+
+int32_t board_adc_read(uint32_t channel)
+{
+    return SIM_CODE + (int32_t)((g_tick * 7u + channel) % 3u) - 1;
+}
+
+int32_t board_encoder_read(uint32_t channel)
+{
+    return channel < N_CH ? g_counts[channel] : 0;
+}
+
+void board_calibration(uint32_t channel, float *slope, float *intercept)
+{
+    *slope = strcmp(g_scenario, "badcal") == 0 && channel == 2u ? nanf("") : 0.066f;
+    *intercept = -1.0f;
+}
+
+float board_metres_per_count(void)
+{
+    return 4.5e-6f;
+}
+
+void board_link_init(void)
+{
+    g_rx_n = g_rx_i = 0u;
+}
+
+bool board_link_getc(uint8_t *b)
+{
+    if (g_rx_i >= g_rx_n) {
+        return false;
+    }
+    *b = g_rx[g_rx_i++];
+    return true;
+}
+
+bool board_link_send(const uint8_t *data, uint32_t n)
+{
+    /* one call is one whole frame (hal.c encodes and sends frame by frame) */
+    if (n >= PSF_FRAME_OVERHEAD && data[2] == PSF_FRAME_EVENT) {
+        printf("E %u %u %u\n", (unsigned)data[4] | (unsigned)data[5] << 8 | (unsigned)data[6] << 16 |
+               (unsigned)data[7] << 24, (unsigned)data[8], (unsigned)data[9]);
+    } else if (n >= PSF_FRAME_OVERHEAD && data[2] == PSF_FRAME_STATUS) {
+        printf("S %u %u\n", g_tick, (unsigned)data[4 + 13]);
+    }
+    return true;
+}
+
+void board_lpuart6_isr(void)
+{
+}
