@@ -307,8 +307,9 @@ class TendonHandEnv(OwnsBulletSim, gym.Env):
             task.after_tick()
             self._codes[k] = codes
             self._counts[k] = counts
-        obs = self._observation()
-        reason = self._divergence()
+        arm_q = self.arm.joint_angles()  # read once per step: the divergence check and the observation share it
+        obs = self._observation(arm_q)
+        reason = self._divergence(arm_q)
         reward, terminated, extra = task.evaluate(self, a)
         if not math.isfinite(reward):
             # never hand a learner a non-finite reward (VecNormalize would carry it into the weights): it
@@ -329,7 +330,9 @@ class TendonHandEnv(OwnsBulletSim, gym.Env):
             info["truncation_reason"] = f"time limit ({task.max_seconds:g} s)"
         return obs, float(reward), bool(terminated), truncated, info
 
-    def _divergence(self) -> Optional[str]:
+    def _divergence(self, arm_q: Optional[np.ndarray] = None) -> Optional[str]:
+        """The simulator-failure reason, or None; ``arm_q``: this tick's arm joint angles (6,) [rad] if already
+        read (else read here)."""
         b = self.hand.bank
         # the arrays' own methods: np.all / np.max dispatch through Python wrappers (~5 us each; every tick at 1 kHz)
         if not (np.isfinite(b.q).all() and np.isfinite(b.tension).all()):
@@ -337,12 +340,13 @@ class TendonHandEnv(OwnsBulletSim, gym.Env):
         if float(b.tension.max()) > 2.0 * self.hand.params.sea.max_tension:
             return f"simulation diverged at tick {self.tick}: tension {float(b.tension.max()):.1f} N"
         # once per step: the arm's and the task's bodies (a BlindGrasp-v0 training run met a NaN reward)
-        if not np.isfinite(self.arm.joint_angles()).all():
+        if not np.isfinite(self.arm.joint_angles() if arm_q is None else arm_q).all():
             return f"simulation diverged at tick {self.tick}: non-finite arm joint angles"
         task_check = getattr(self.task, "divergence", None)
         return task_check() if task_check is not None else None
 
-    def _observation(self) -> Dict[str, np.ndarray]:
+    def _observation(self, arm_q: Optional[np.ndarray] = None) -> Dict[str, np.ndarray]:
+        """The observation dict (class docstring); ``arm_q``: the arm joint angles (6,) [rad] if already read."""
         cal = self.hand.calibration
         if self.observation_mode == "raw":
             tension = self._codes.astype(np.float32)
@@ -353,7 +357,7 @@ class TendonHandEnv(OwnsBulletSim, gym.Env):
             exc = cal.excursion(self._counts).astype(np.float32)
             rot = np.array([cal.cmc_angle(self.hand.cmc_counts) + cal.cmc_range[0]], dtype=np.float32)
         return {"tension": tension, "excursion": exc, "thumb_rotation": rot,
-                "arm_joints": self.arm.joint_angles().astype(np.float32)}
+                "arm_joints": (self.arm.joint_angles() if arm_q is None else arm_q).astype(np.float32)}
 
     def _info(self) -> Dict[str, Any]:
         b = self.hand.bank

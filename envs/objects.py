@@ -426,8 +426,17 @@ class SoftContact:
     def normal_forces(self, body: int, links: Iterable[int]) -> float:
         """Sum of this tick's normal forces [N] between ``body``'s ``links`` and the object (the contacts'
         order, as ``sum`` over :attr:`contacts` gives it)."""
+        if not self._state:
+            return 0  # sum() of no contact: the int 0, as it always was
         links = set(links)
         return sum(st[1] for (b, l), st in self._state.items() if b == body and l in links)
+
+    def normal_force_pair(self, body: int, first: Iterable[int], second: Iterable[int]) -> Tuple[float, float]:
+        """(:meth:`normal_forces` over ``first``, over ``second``) [N] in one call: the bench reads proximal
+        and distal every tick, mostly with no contact at all (then both are ``sum()`` of nothing, 0)."""
+        if not self._state:
+            return 0, 0
+        return self.normal_forces(body, first), self.normal_forces(body, second)
 
     @property
     def max_indentation(self) -> float:
@@ -475,8 +484,7 @@ class SoftObject:
     def contact_forces(self, finger_body: int, proximal_link: int, distal_links: Sequence[int]) -> Tuple[float, float]:
         """(proximal, distal) normal contact force sums [N] between a finger and this object."""
         if self.contact is not None:
-            return (self.contact.normal_forces(finger_body, (proximal_link,)),
-                    self.contact.normal_forces(finger_body, distal_links))
+            return self.contact.normal_force_pair(finger_body, (proximal_link,), distal_links)
         prox = dist = 0.0
         for cp in self.sim.client.getContactPoints(bodyA=finger_body, bodyB=self.body):
             if cp[3] == proximal_link:

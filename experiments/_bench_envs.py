@@ -1,6 +1,6 @@
 """``experiments.bench``'s per-env section (issue 12 item 7): physics steps/s and real-time factor, the tendon
 layer as a ratio to bare stepping of the same scene, and env steps/s at the default control rate, for
-FingerBench, FingerGrasp, HandGrasp and BlindGrasp (the rule-driven scenes of :mod:`experiments._bench_drivers`).
+FingerBench, FingerGrasp, HandGrasp and BlindGrasp (the scripted scenes of :mod:`experiments._bench_drivers`).
 
 Per repeat, two loops over the same ticks from the same seed (their order alternating between repeats):
 
@@ -47,7 +47,7 @@ def measure_scene(name: str, ticks: int, repeats: int, seed: int = 0) -> Dict[st
     control_hz = int(getattr(u, "control_hz", 1000))
     plain: List[LoopResult] = []
     split: List[LoopResult] = []
-    run_ticks(driver, min(ticks, 200), seed, install=_install, parts=PARTS)  # warm-up (first calls, caches): not counted
+    run_ticks(driver, min(ticks, 100), seed, install=_install, parts=PARTS)  # warm-up (first calls, caches): not counted
     for r in range(repeats):
         for which in (("plain", "split") if r % 2 == 0 else ("split", "plain")):
             if which == "plain":
@@ -79,7 +79,7 @@ def measure_scene(name: str, ticks: int, repeats: int, seed: int = 0) -> Dict[st
 def report(rows: List[Dict[str, Any]], timer: Dict[str, float]) -> List[str]:
     """Markdown lines of the per-env section."""
     lines = ["# Physics, tendon layer and env steps (issue 12 item 7)", "",
-             "Rule-driven scenes (the soak's controllers); per repeat a plain loop and a split loop (layer and "
+             "Scripted scenes (experiments._bench_drivers: no controller, the env's own cost); per repeat a plain loop and a split loop (layer and "
              "stepSimulation timed per call in the same ticks), alternating; thread CPU time; min / median over "
              "the repeats (a rate's min is its slowest repeat).", "",
              "| scene | ticks x repeats | physics steps/s | real-time factor | env steps/s (control Hz) | "

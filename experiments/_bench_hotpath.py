@@ -1,7 +1,7 @@
 """``experiments.bench``'s hot-path section (issue 12 item 7): where ``env.step`` spends its time, and the
 before/after of what was fixed, measured in one run.
 
-* **Profile**: pyinstrument (sampling every 0.2 ms) over the rule-driven FingerGrasp and HandGrasp scenes
+* **Profile**: pyinstrument (sampling every 0.2 ms) over the scripted FingerGrasp and HandGrasp scenes
   (:mod:`experiments._bench_drivers`), only ``env.step`` calls: the inclusive share of the step of each
   named part (the soft contact's update, apply and force readers; the tendon layer; ``stepSimulation``; the
   task's readers) and the functions with the most self time.
@@ -25,13 +25,20 @@ NAMED_PARTS: Dict[str, Tuple[str, str]] = {
     "soft_contact_update": ("update", "objects.py"),
     "soft_contact_apply": ("apply", "objects.py"),
     "soft_contact_readers": ("contact_forces", "objects.py"),
+    "task_before_tick": ("before_tick", "hand_grasp.py"),
+    "task_after_tick": ("after_tick", "hand_grasp.py"),
     "step_simulation": ("step", "bullet_sim.py"),
     "tendon_layer_actuate": ("actuate", "tendon_bank.py"),
     "tendon_layer_sense": ("sense", "tendon_bank.py"),
     "hand_actuate": ("actuate", "hand.py"),
     "hand_sense": ("sense", "hand.py"),
     "ik": ("set_ee_target", "arm.py"),
-    "device_controller": ("__call__", "finger_grasp.py"),
+    "action_check": ("check_action", "options.py"),
+    "bench_divergence": ("_divergence", "finger_bench.py"),
+    "bench_info": ("_grasp_info", "finger_grasp.py"),
+    "core_observation": ("_observation", "core.py"),
+    "core_divergence": ("_divergence", "core.py"),
+    "task_evaluate": ("evaluate", "hand_grasp.py"),
 }
 
 
@@ -92,24 +99,59 @@ def profile_scene(name: str, ticks: int, seed: int = 0) -> Dict[str, Any]:
 
 def compare_soft_contact(name: str, ticks: int, repeats: int, seed: int = 0) -> Dict[str, Any]:
     """Legacy against current soft contact in scene ``name`` (module docstring): us per tick of each, the
-    per-repeat ratio legacy / current (min, median) and the bit-identity of the observations."""
+    per-repeat ratio legacy / current (min, median), the bit-identity of the observations, and the ticks with a
+    pressing contact in each run (counted on the wrench table both versions fill: the comparison covered
+    contact)."""
     cur, old = make_scene(name), make_scene(name)
     us: Dict[str, List[float]] = {"current": [], "legacy": []}
+    touching: Dict[str, List[int]] = {"current": [], "legacy": []}
     ratios, same = [], True
+
+    def hook(which: str, count: Dict[str, int]):
+        def install(u) -> None:
+            obj = soft_object(u)
+            if which == "legacy":
+                use_legacy(obj)
+            sense = obj.sense
+
+            def counting() -> None:
+                sense()
+                if obj.contact is not None and obj.contact._wrenches:  # noqa: SLF001 (a dict test, ~50 ns)
+                    count["ticks"] += 1
+
+            obj.sense = counting
+        return install
+
     for r in range(repeats):
         order: Sequence[str] = ("current", "legacy") if r % 2 == 0 else ("legacy", "current")
         got = {}
         for which in order:
-            if which == "current":
-                got[which] = run_ticks(cur, ticks, seed)
-            else:
-                got[which] = run_ticks(old, ticks, seed, after_reset=lambda u: use_legacy(soft_object(u)))
+            count = {"ticks": 0}
+            got[which] = run_ticks(cur if which == "current" else old, ticks, seed, after_reset=hook(which, count))
             us[which].append(got[which].step_s / got[which].ticks * 1e6)
+            touching[which].append(count["ticks"])
         ratios.append(got["legacy"].step_s / got["current"].step_s)
         same = same and got["legacy"].digest == got["current"].digest and got["legacy"].ticks == got["current"].ticks
-    swapped = use_legacy(soft_object(old.env.unwrapped))
+    swapped = soft_object(old.env.unwrapped).contact.__class__.__name__ == "LegacySoftContact"
     cur.env.close()
     old.env.close()
     return {"scene": name, "ticks": ticks, "repeats": repeats, "soft_object": swapped,
             "us_per_tick": {k: stats(v) for k, v in us.items()}, "legacy_over_current": stats(ratios),
-            "bit_identical": bool(same)}
+            "bit_identical": bool(same), "contact_ticks": {k: v[0] for k, v in touching.items()},
+            "contact_ticks_same_every_repeat": all(len(set(v)) == 1 for v in touching.values())}
+
+
+def arm_joint_read_us(calls: int = 2000) -> float:
+    """One ``Arm.joint_angles()`` [us] on HandGrasp's scene (``TendonHandEnv.step`` reads it twice per step:
+    in the divergence check and in the observation)."""
+    import time
+
+    driver = make_scene("HandGrasp")
+    driver.env.reset(seed=0)
+    arm = driver.env.unwrapped.arm
+    t0 = time.thread_time()
+    for _ in range(calls):
+        arm.joint_angles()
+    us = (time.thread_time() - t0) / calls * 1e6
+    driver.env.close()
+    return us

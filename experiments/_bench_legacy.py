@@ -4,7 +4,8 @@ trajectory bit for bit (``_bench_hotpath``).
 
 :class:`LegacySoftContact` is :class:`envs.objects.SoftContact` with the old :meth:`update` and :meth:`apply` (a
 :class:`~envs.objects.ContactState` with three numpy arrays built per contact per tick) and the old readers
-(``normal_forces`` and ``max_indentation`` over those objects). Swap it in on a built env with
+(``normal_forces``, the pair of them ``SoftObject.contact_forces`` reads, and ``max_indentation`` over those
+objects). Swap it in on a built env with
 :func:`use_legacy` (the class of the object's contact is replaced; its state is kept).
 """
 
@@ -118,6 +119,10 @@ class LegacySoftContact(SoftContact):
     @property
     def max_indentation(self) -> float:
         return max((cs.indentation for cs in self.contacts.values()), default=0.0)
+
+    def normal_force_pair(self, body: int, first: Iterable[int], second: Iterable[int]) -> Tuple[float, float]:
+        """Main 272cb7b's SoftObject.contact_forces: two :meth:`normal_forces` calls, contacts or not."""
+        return self.normal_forces(body, first), self.normal_forces(body, second)
 
 
 def use_legacy(obj) -> bool:

@@ -1,6 +1,6 @@
 """``experiments.bench``'s shared pieces: timers on the real code path, min/median statistics, and a loop
-that drives a made env for a number of 1 ms ticks (resetting when an episode ends) with the soak's
-rule-based drivers (:mod:`experiments._soak_drivers`).
+that drives a made env for a number of 1 ms ticks (resetting when an episode ends) with a driver
+(:class:`experiments._soak_drivers.Driver`; the bench's are :mod:`experiments._bench_drivers`').
 
 Times are this thread's CPU time (``time.thread_time``): the machine is shared, and wall time would count
 other processes' time slices (the ``SubprocVecEnv`` section is the exception: it measures wall time).
@@ -51,16 +51,20 @@ def timer_cost(calls: int = 20000) -> Dict[str, float]:
 
 
 def machine_load() -> Dict[str, Any]:
-    """The load average (1, 5, 15 min), the core count and the five busiest other processes (``ps``: pid,
-    %CPU, command), to say what else was running during a measurement."""
+    """The load average (1, 5, 15 min), the core count and the five busiest processes over the last second
+    (``top``'s second frame: command and %CPU; this process included), to say what else was running during a
+    measurement."""
     out: Dict[str, Any] = {"load_average": [round(x, 2) for x in os.getloadavg()], "cpus": os.cpu_count()}
     try:
-        r = subprocess.run(["ps", "-eo", "pid,pcpu,comm", "--sort=-pcpu", "--no-headers"], capture_output=True,
-                           text=True, timeout=10)
-        me = os.getpid()
-        rows = [ln.split(None, 2) for ln in r.stdout.splitlines() if ln.strip()]
-        out["busiest"] = [f"{c} ({p} %)" for pid, p, c in rows if int(pid) != me][:5]
-    except (OSError, subprocess.SubprocessError, ValueError):
+        r = subprocess.run(["top", "-b", "-n", "2", "-d", "1", "-w", "200"], capture_output=True, text=True,
+                           timeout=20)
+        lines = r.stdout.splitlines()
+        head = max(i for i, ln in enumerate(lines) if ln.lstrip().startswith("PID"))  # the second frame's table
+        cols = lines[head].split()
+        cpu, cmd = cols.index("%CPU"), cols.index("COMMAND")
+        rows = [ln.split() for ln in lines[head + 1:] if ln.strip()]
+        out["busiest"] = [f"{r[cmd]} pid {r[0]} ({r[cpu]} %)" for r in rows[:5]]
+    except (OSError, subprocess.SubprocessError, ValueError, IndexError):
         out["busiest"] = []
     return out
 

@@ -1,38 +1,24 @@
-"""Speed of the 1 kHz loops: FingerBench's tendon/SEA layer against bare ``stepSimulation``, and HandGrasp's
-bare stepping, Python plant and compiled bank side by side (issue 9 item 9).
+"""Speed of the simulator and of the firmware core (issue 12 item 7; issue 9 item 9 for HandGrasp's
+breakdown), every figure beside its target, in ``summary.json`` and ``report.md``:
 
-**FingerBench** (one PSF module facing the rigid cylinder for an adaptive grasp), three loops timed in one
-process, one after the other, on one core:
+1. **Per env** (:mod:`experiments._bench_envs`): physics steps/s and real-time factor for FingerBench,
+   FingerGrasp, HandGrasp and BlindGrasp (scripted scenes, :mod:`experiments._bench_drivers`); the tendon
+   layer as a ratio to bare stepping of the same scene, both timed per call in the same ticks of one loop
+   (ratio per repeat; min and median); env steps/s at each env's default control rate.
+2. **SubprocVecEnv** (:mod:`experiments._bench_vec`): 1 against 2 spawned workers on the 2 cores, the
+   module-prefixed id, wall time, with the machine's load and busiest processes.
+3. **Profile solve** (:mod:`experiments._bench_solve`): the quasi-static reference profile (eqs. (4)-(12),
+   SLSQP per 0.05 mm of excursion), uncached, against its 2 s target; the PIP inverse's fit and one call.
+4. **Firmware** (:mod:`experiments._bench_firmware`): x86-64 instructions per tick (callgrind, as
+   :mod:`experiments.firmware_cost`) for one finger and five fingers in FREE_FLEXION, LOADING and HOLD.
+5. **Hot path** (:mod:`experiments._bench_hotpath`): pyinstrument profiles of FingerGrasp's and HandGrasp's
+   ``env.step``; the soft contact's before/after (the legacy copy, :mod:`experiments._bench_legacy`, against
+   the current code in one run, with the observations' bit-identity); the arm joint read's cost.
+6. **HandGrasp breakdown and engine settings** (:mod:`experiments._bench_hand`, issue 9 item 9).
 
-* ``env``: the full Gymnasium ``env.step`` (sensing, tendon layer, torques, step, observation, info);
-* ``layer``: the PSF layer alone (sense + actuate + stepSimulation), no Gymnasium wrapping;
-* ``bare``: ``stepSimulation`` alone. Measured two ways: *in situ* (the time spent inside
-  ``stepSimulation`` during the layer loop, i.e. the physics of the same moving, contacting scene) and on
-  the *static* scene (no torques: the finger rests and Bullet's work per step is much smaller).
-
-Reports physics steps/s, the real-time factor (steps/s / 1000) and the overhead ratios against the in-situ
-bare stepping (the honest one: same motion, same contacts). Goals (foundation issue): >= 20x real time;
-layer overhead <= 2.5x bare stepping.
-
-**HandGrasp** (``TendonHand/HandGrasp-v0``, the hand on the arm, the table plane and one library object: the
-rigid and the soft12 50 mm cylinder; every PSF channel and the CMC at full duty, the arm still for 1.5 s,
-then lifting at 50 mm/s; control at 50 Hz). Per repeat, interleaved: ``env.step`` with the compiled bank,
-with the Python plant, then each again with the per-tick calls of ``TendonHandEnv.step`` wrapped by timers
-on their instances (the real code path): IK (``Arm.set_ee_target``, every 10 ticks), the object's soft
-contact (``task.before_tick``), the bank (``Hand.actuate`` / ``Hand.sense``: the tendon layer),
-``stepSimulation`` (the bare stepping *in situ*: the same motion and contacts), the task's after-tick (object
-sense, fragility, pose read), and the rest of ``env.step`` (action check, observation, reward, info, and the
-timers' own cost). Min and median over the repeats; real-time factor = 1 ms / the min per tick; the layer
-ratio = (step + bank) / step. Times are this thread's CPU time (``time.thread_time``): the machine is shared,
-and wall time would count other processes' time slices. Goals (issue 9): >= 10x real time with all six
-channels, the arm and contacts; tendon layer <= 1.15x bare stepping; bare stepping <= 87 us per tick.
-
-**Engine settings** (HandGrasp): each candidate setting applied to the built scene, over seeds with
-placement jitter: its in-situ step cost and its accuracy effect against the default run of the same seed
-(digit forces at the end of closing and at the end, joint angles, lift, joint-limit excess), with a pure
-reordering of the contacts as the yardstick of the grasp's own sensitivity.
-
-A benchmark, not a timed test: ratios are measured within one run so that machine noise largely cancels.
+Times are thread CPU time except the vector-env section (wall); the machine is shared (2 cores), so the
+load average at the start and the end is recorded. A benchmark, not a timed test: ratios are measured
+within one run so that machine noise largely cancels.
 
     python -m experiments.bench [--quick] [--out DIR]
 """
@@ -41,418 +27,123 @@ from __future__ import annotations
 
 import platform
 import time
-from typing import Any, Callable, Dict, List, Sequence, Tuple
+from typing import Any, Dict, List
 
-import numpy as np
-import pybullet as pb
-
-from envs.finger_bench import FingerBenchEnv
-
+from . import _bench_envs, _bench_firmware, _bench_hand, _bench_hotpath, _bench_solve, _bench_vec
+from ._bench_hand import HAND_GOALS, HAND_OBJECTS, hand_grasp_report, measure_hand_grasp, measure_settings
+from ._bench_run import machine_load, timer_cost
 from ._common import out_dir, parse_args, write_summary
 
 NAME = "bench"
+SCENE_ORDER = ("FingerBench", "FingerGrasp", "HandGrasp", "BlindGrasp")
+# targets: FingerBench (foundation issue) >= 20x real time, layer <= 2.5x bare; HandGrasp (issue 9) >= 10x,
+# layer <= 1.15x bare, bare <= 87 us/tick; the profile solve <= 2 s; the firmware <= 5000 instructions/tick
+GOALS = {"FingerBench": {"real_time_factor_min": 20.0, "layer_vs_bare_max": 2.5},
+         "HandGrasp": {"real_time_factor_min": HAND_GOALS["real_time_factor_min"],
+                       "layer_vs_bare_max": HAND_GOALS["layer_vs_bare_max"],
+                       "bare_us_per_tick_max": HAND_GOALS["bare_us_per_tick_max"]},
+         "profile_solve_s_max": _bench_solve.SOLVE_TARGET_S, "firmware_instructions_per_tick_max": 5000}
+VEC_ENVS = ("envs:TendonHand/FingerGrasp-v0", "envs:TendonHand/HandGrasp-v0")
 
 
-def _duty(k: int) -> float:
-    # closes and opens the finger every 2 s so contacts come and go during the run
-    return 1.0 if (k // 2000) % 2 == 0 else -1.0
+def _sizes(quick: bool) -> Dict[str, Any]:
+    """Run lengths: ``--quick`` (the test suite's) or full."""
+    if quick:
+        return {"scene_ticks": 300, "scene_repeats": 2, "compare_ticks": {"FingerGrasp": 600, "HandGrasp": 1800}, "compare_repeats": 2,
+                "profile_ticks": {"FingerGrasp": 300, "HandGrasp": 200}, "vec_envs": VEC_ENVS[:1], "vec_steps": 20,
+                "vec_repeats": 1, "solve_repeats": 1, "solve_x_max": 4.0e-3, "hand_ticks": 300, "hand_repeats": 2,
+                "settings_seeds": (0,), "settings_ticks": 300}
+    return {"scene_ticks": 6000, "scene_repeats": 5, "compare_ticks": {"FingerGrasp": 6000, "HandGrasp": 5000}, "compare_repeats": 5,
+            "profile_ticks": {"FingerGrasp": 6000, "HandGrasp": 3000}, "vec_envs": VEC_ENVS, "vec_steps": 300,
+            "vec_repeats": 3, "solve_repeats": 3, "solve_x_max": 40.0e-3, "hand_ticks": 3000, "hand_repeats": 5,
+            "settings_seeds": (0, 1, 2, 3), "settings_ticks": 2500}
 
 
-def _time(fn: Callable[[int], None], steps: int, repeats: int) -> float:
-    """Best-of-``repeats`` steps/s."""
-    best = 0.0
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn(steps)
-        dt = time.perf_counter() - t0
-        best = max(best, steps / dt)
-    return best
+def checks(summary: Dict[str, Any]) -> Dict[str, bool]:
+    """Each figure against its target (True = met)."""
+    e, g = summary["envs"], GOALS
+    fb, hg = e["FingerBench"], e["HandGrasp"]
+    return {"fingerbench_real_time_20x": fb["real_time_factor"]["min"] >= g["FingerBench"]["real_time_factor_min"],
+            "fingerbench_layer_2_5x": fb["layer_vs_bare"]["median"] <= g["FingerBench"]["layer_vs_bare_max"],
+            "handgrasp_real_time_10x": hg["real_time_factor"]["min"] >= g["HandGrasp"]["real_time_factor_min"],
+            "handgrasp_layer_1_15x": hg["layer_vs_bare"]["median"] <= g["HandGrasp"]["layer_vs_bare_max"],
+            "handgrasp_bare_87us": hg["us_per_tick"]["step"]["median"] <= g["HandGrasp"]["bare_us_per_tick_max"],
+            "profile_solve_2s": summary["profile_solve"]["finger_profile_s"]["median"] <= g["profile_solve_s_max"],
+            "firmware_5000_instructions": max(v["instructions_per_tick"] for k, v in summary["firmware"]["five_fingers"].items())
+            <= g["firmware_instructions_per_tick_max"]}
 
 
-def measure(steps: int, repeats: int) -> Dict[str, Any]:
-    env = FingerBenchEnv(obj="adaptive", stiffness="rigid")
-    env.reset(seed=0)
-    actions = [np.array([_duty(k)], dtype=np.float32) for k in range(steps)]
-
-    def env_loop(n: int) -> None:
-        env.reset(seed=0)
-        for k in range(n):
-            env.step(actions[k])
-
-    def layer_loop(n: int) -> None:
-        env.reset(seed=0)
-        module, sim = env.module, env.sim
-        for k in range(n):
-            module.actuate(_duty(k))
-            sim.step()
-            module.sense()
-
-    in_situ = {"step_s": 0.0, "steps": 0}
-
-    def layer_loop_timing_steps(n: int) -> None:
-        # the layer loop again, timing stepSimulation itself: the physics cost of the moving scene
-        env.reset(seed=0)
-        module, sim, clock = env.module, env.sim, time.perf_counter
-        spent = 0.0
-        for k in range(n):
-            module.actuate(_duty(k))
-            t0 = clock()
-            sim.step()
-            spent += clock() - t0
-            module.sense()
-        in_situ["step_s"], in_situ["steps"] = spent, n
-
-    def bare_loop(n: int) -> None:
-        env.reset(seed=0)
-        step = env.sim.client.stepSimulation
-        for _ in range(n):
-            step()
-
-    rates = {"env": _time(env_loop, steps, repeats), "layer": _time(layer_loop, steps, repeats),
-             "bare_static": _time(bare_loop, steps, repeats)}
-    layer_loop_timing_steps(steps)
-    rates["bare_in_situ"] = in_situ["steps"] / in_situ["step_s"]
-    env.close()
-    return {
-        "steps_per_s": rates,
-        "real_time_factor": {k: v / 1000.0 for k, v in rates.items()},
-        "overhead_vs_bare": {"env": rates["bare_in_situ"] / rates["env"],
-                             "layer": rates["bare_in_situ"] / rates["layer"],
-                             "layer_vs_static_scene": rates["bare_static"] / rates["layer"]},
-    }
-
-
-# ------------------------------------------------------------------------------------------ HandGrasp
-# Issue 9 item 9: HandGrasp's bare stepping, the Python plant and the compiled bank, side by side.
-
-HAND_OBJECTS = ("cylinder_d50_rigid", "cylinder_d50_soft12")
-HAND_GOALS = {"real_time_factor_min": 10.0, "layer_vs_bare_max": 1.15, "bare_us_per_tick_max": 87.0}
-# the per-tick calls of TendonHandEnv.step that the breakdown times (owner attribute, method, label)
-PARTS = (("arm", "set_ee_target", "ik"), ("task", "before_tick", "object_apply"),
-         ("hand", "actuate", "bank_actuate"), ("sim", "step", "step"), ("hand", "sense", "bank_sense"),
-         ("task", "after_tick", "task_after"))
-CLOSE_S = 1.5  # s of closing before the lift (the 50 mm cylinder is wrapped by ~0.8 s)
-
-
-def grasp_action(step: int, control_hz: int) -> np.ndarray:
-    """The bench's HandGrasp action at control step ``step`` (12,): every PSF channel and the CMC at
-    full duty (closing, opposing); the arm still for ``CLOSE_S``, then lifting at 0.5 * ee_speed."""
-    a = np.zeros(12, dtype=np.float32)
-    a[:6] = 1.0
-    if step / control_hz >= CLOSE_S:
-        a[8] = 0.5
-    return a
-
-
-class _Timed:
-    """A callable that adds its wrapped call's wall time [s] to ``spent``."""
-
-    def __init__(self, fn: Callable[..., Any]) -> None:
-        self.fn, self.spent, self.calls = fn, 0.0, 0
-        self._clock = time.thread_time  # CPU time: the machine is shared (module docstring)
-
-    def __call__(self, *args: Any, **kw: Any) -> Any:
-        t0 = self._clock()
-        out = self.fn(*args, **kw)
-        self.spent += self._clock() - t0
-        self.calls += 1
-        return out
-
-
-def timer_cost(calls: int = 20000) -> Dict[str, float]:
-    """The breakdown's own cost [us per wrapped call]: ``inside`` (counted in the part it wraps: the clock
-    read and the call of a no-op) and ``total`` (what the wrapper adds to env.step)."""
-    t = _Timed(lambda: None)
-    t0 = time.thread_time()
-    for _ in range(calls):
-        t()
-    total = time.thread_time() - t0
-    return {"inside": t.spent / calls * 1e6, "total": total / calls * 1e6}
-
-
-def _hand_env(obj: str, backend: str, control_hz: int):
-    from envs.hand_grasp import HandGraspEnv  # the arm's URDF is only needed by this section
-
-    return HandGraspEnv(objects=obj, jitter=0.0, bank_backend=backend, control_hz=control_hz)
-
-
-def _run(env, ticks: int, timed: bool) -> Tuple[float, Dict[str, float]]:
-    """Reset (seed 0) and run ``ticks`` of the bench action through ``env.step``; returns (wall time of the
-    steps [s], the per-part times [s] when ``timed``: each call in :data:`PARTS` wrapped on its instance)."""
-    env.reset(seed=0)
-    timers: Dict[str, _Timed] = {}
-    if timed:
-        for owner, method, label in PARTS:
-            obj = getattr(env, owner)
-            timers[label] = _Timed(getattr(obj, method))
-            setattr(obj, method, timers[label])
-    n = ticks // env.ticks_per_step
-    actions = [grasp_action(k, env.control_hz) for k in range(n)]
-    step, clock = env.step, time.thread_time
-    t0 = clock()
-    for a in actions:
-        step(a)
-    wall = clock() - t0
-    return wall, {k: t.spent for k, t in timers.items()}
-
-
-def _grasp_state(env) -> Dict[str, Any]:
-    """What a setting must not change (accuracy reference): digit contact forces [N] (5,), PSF joint angles
-    [rad] (5, 2), true tendon tensions [N] (5,), the object's lift [m]."""
-    info = env._info()  # noqa: SLF001 (the bench reads ground truth, as the task's evaluate does)
-    return {"digit_forces_N": env.task.digit_forces(), "q_rad": info["q"], "tension_N": info["tension_true"],
-            "lift_m": info["lift"]}
-
-
-def _stats(xs: Sequence[float]) -> Dict[str, float]:
-    return {"min": float(np.min(xs)), "median": float(np.median(xs))}
-
-
-def measure_hand_grasp(obj: str, ticks: int, repeats: int, control_hz: int = 50) -> Dict[str, Any]:
-    """One object's HandGrasp timings: per repeat, interleaved, the env loop with the compiled bank and
-    with the Python plant, then each again with the per-tick parts timed (module docstring). Times in us
-    per 1 ms tick; the bare stepping is the time inside ``stepSimulation`` of the timed loop (the same
-    motion and contacts as the env's)."""
-    envs_ = {b: _hand_env(obj, b, control_hz) for b in ("c", "python")}
-    per_tick = _hand_env(obj, "c", 1000)  # control_hz=1000: the rule-based state machine's and firmware's rate
-    wall: Dict[str, List[float]] = {f"env_{b}": [] for b in envs_}
-    wall["env_c_control_1000hz"] = []
-    parts: Dict[str, Dict[str, List[float]]] = {b: {label: [] for *_, label in PARTS} | {"env_rest": []}
-                                                for b in envs_}
-    timed_wall: Dict[str, List[float]] = {b: [] for b in envs_}
-    states = {}
-    for _ in range(repeats):
-        for b, env in envs_.items():
-            w, _ = _run(env, ticks, timed=False)
-            wall[f"env_{b}"].append(w / ticks * 1e6)
-        w, _ = _run(per_tick, ticks, timed=False)
-        wall["env_c_control_1000hz"].append(w / ticks * 1e6)
-        for b, env in envs_.items():
-            w, p = _run(env, ticks, timed=True)
-            timed_wall[b].append(w / ticks * 1e6)
-            for label, s in p.items():
-                parts[b][label].append(s / ticks * 1e6)
-            parts[b]["env_rest"].append((w - sum(p.values())) / ticks * 1e6)
-            states[b] = _grasp_state(env)
-    for env in (*envs_.values(), per_tick):
-        env.close()
-    us = {k: _stats(v) for k, v in wall.items()}
-    breakdown = {b: {k: _stats(v) for k, v in p.items()} for b, p in parts.items()}
-    for b in envs_:
-        us[f"bare_in_situ_{b}"] = breakdown[b]["step"]
-        layer = [s + a + n for s, a, n in zip(parts[b]["step"], parts[b]["bank_actuate"], parts[b]["bank_sense"])]
-        us[f"layer_{b}"] = _stats(layer)
-    ratio = {b: us[f"layer_{b}"]["median"] / us[f"bare_in_situ_{b}"]["median"] for b in envs_}
-    ratio.update({f"env_{b}": us[f"env_{b}"]["median"] / us[f"bare_in_situ_{b}"]["median"] for b in envs_})
-    ratio["env_c_control_1000hz"] = us["env_c_control_1000hz"]["median"] / us["bare_in_situ_c"]["median"]
-    return {"object": obj, "us_per_tick": us, "real_time_factor": {k: 1000.0 / v["min"] for k, v in us.items()},
-            "breakdown_us_per_tick": breakdown, "timed_loop_us_per_tick": {b: _stats(v) for b, v in timed_wall.items()},
-            "layer_vs_bare": ratio, "grasp_state": states["c"], "timer_us_per_call": timer_cost(),
-            "plants_agree": bool(np.array_equal(states["c"]["q_rad"], states["python"]["q_rad"]))}
-
-
-def hand_grasp_report(h: Dict[str, Any]) -> List[str]:
-    """Markdown lines of the HandGrasp section."""
-    lines = ["# HandGrasp speed (issue 9 item 9)", "",
-             f"{h['ticks']} ticks x {h['repeats']} repeats, interleaved, one core; control at {h['control_hz']} Hz; "
-             f"all five PSF channels and the CMC at full duty, the arm still for {CLOSE_S} s then lifting. "
-             "Times are us per 1 ms tick (min / median over the repeats); the real-time factor is from the min.",
-             ""]
-    for r in h["objects"]:
-        u, f, o = r["us_per_tick"], r["real_time_factor"], r["layer_vs_bare"]
-        lines += [f"## {r['object']}", "", "| loop | us/tick min | median | real-time factor | vs bare |",
-                  "|---|---|---|---|---|"]
-        for key, label, ref in (("env_c", "env.step, compiled bank", "env_c"),
-                                ("env_python", "env.step, Python plant", "env_python"),
-                                ("env_c_control_1000hz", "env.step at control_hz=1000, compiled", "env_c_control_1000hz"),
-                                ("layer_c", "tendon layer + step, compiled", "c"),
-                                ("layer_python", "tendon layer + step, Python", "python"),
-                                ("bare_in_situ_c", "bare stepSimulation (in situ)", None)):
-            ratio = f"{o[ref]:.2f}x" if ref else "1.00x"
-            lines.append(f"| {label} | {u[key]['min']:.1f} | {u[key]['median']:.1f} | {f[key]:.2f}x | {ratio} |")
-        lines += ["", "Per-tick breakdown (median us; `env_rest`: env.step outside the timed calls: action check, "
-                  "observation, reward, info):", "", "| part | compiled | Python |", "|---|---|---|"]
-        for k in r["breakdown_us_per_tick"]["c"]:
-            lines.append(f"| {k} | {r['breakdown_us_per_tick']['c'][k]['median']:.1f} | "
-                         f"{r['breakdown_us_per_tick']['python'][k]['median']:.1f} |")
-        g, tc = r["grasp_state"], r["timer_us_per_call"]
-        lines += ["", f"The timers cost {tc['inside']:.2f} us per wrapped call inside the part they time and "
-                      f"{tc['total']:.2f} us in all (6 wrapped calls per tick, IK every 10th: env_rest carries the rest)."]
-        lines += ["", f"End state: digit forces {np.round(g['digit_forces_N'], 2).tolist()} N, lift "
-                      f"{g['lift_m'] * 1e3:.1f} mm; plants bit-identical: {r['plants_agree']}.", ""]
-    lines += [f"Goals: >= {HAND_GOALS['real_time_factor_min']:g}x real time (env, compiled), tendon layer <= "
-              f"{HAND_GOALS['layer_vs_bare_max']:g}x bare stepping, bare stepping <= "
-              f"{HAND_GOALS['bare_us_per_tick_max']:g} us/tick.", ""]
-    return lines
-
-
-# --------------------------------------------------------------------------- HandGrasp engine settings
-# Each setting's cost (in-situ stepSimulation and env.step per tick) and accuracy effect on the grasp,
-# applied to the built scene after reset. The grasp is sensitive to the order of contacts: a pure
-# reordering (``reorder``: Bullet's overlapping pairs unsorted; same physics) moves the end state by as
-# much as a real change, so each setting's change is read against that spread, over several seeds.
-
-
-def _each_collider(env) -> List[Tuple[int, int]]:
-    c = env.sim.client
-    return [(b, l) for b in (env.arm.body, env.task.obj.body, env.task.table)
-            for l in range(-1, c.getNumJoints(b))]
-
-
-def _processing_threshold_zero(env) -> None:
-    # only touching manifold points become solver rows (Bullet's default processes every point in the
-    # manifold, up to the 2 cm breaking threshold, as speculative contacts)
-    c = env.sim.client
-    for b, l in _each_collider(env):
-        c.changeDynamics(b, l, contactProcessingThreshold=0.0)
-
-
-def _table_box(env) -> None:
-    # a 1.2 x 1.2 x 0.05 m box with its top at z = 0 in place of the infinite plane, whose AABB overlaps
-    # every link of the arm and hand (one narrow-phase pair each per tick)
-    c, task = env.sim.client, env.task
-    friction = c.getDynamicsInfo(task.table, -1)[1]
-    c.removeBody(task.table)
-    box = c.createCollisionShape(pb.GEOM_BOX, halfExtents=[0.6, 0.6, 0.025])
-    task.table = c.createMultiBody(0.0, box, basePosition=[0.5, 0.0, -0.025])
-    c.changeDynamics(task.table, -1, lateralFriction=friction)
-
-
-def _object_away(env) -> None:
-    # the floor: the same hand, arm and table without the object's contact rows (the object parked 5 m
-    # away as a static body; the fingers close on nothing)
-    c, body = env.sim.client, env.task.obj.body
-    c.changeDynamics(body, -1, mass=0.0)
-    c.resetBasePositionAndOrientation(body, [5.0, 5.0, 5.0], [0.0, 0.0, 0.0, 1.0])
-
-
-SETTINGS: Dict[str, Tuple[str, Callable[[Any], None]]] = {
-    "default": ("as built", lambda env: None),
-    "reorder": ("deterministicOverlappingPairs 0 (same physics, another contact order: the spread)",
-                lambda env: env.sim.client.setPhysicsEngineParameter(deterministicOverlappingPairs=0)),
-    "processing_threshold_0": ("contactProcessingThreshold 0 on every collider", _processing_threshold_zero),
-    "table_box": ("the table as a 50 mm box instead of a plane", _table_box),
-    "iterations_15": ("15 solver iterations instead of 20",
-                      lambda env: env.sim.client.setPhysicsEngineParameter(numSolverIterations=15)),
-    "residual_1e-3": ("solverResidualThreshold 1e-3 instead of 1e-4",
-                      lambda env: env.sim.client.setPhysicsEngineParameter(solverResidualThreshold=1e-3)),
-    "no_object": ("floor, not a setting: the object parked away, no object contacts (accuracy columns n/a)",
-                  _object_away),
-}
-
-
-def _limit_excess(env) -> float:
-    """Largest excursion [rad] of a PSF joint past its URDF limits (extension stop or RoM) right now."""
-    bank = env.hand.bank
-    worst = 0.0
-    for i, lims in enumerate(bank.limits):
-        for j, (lo, hi) in enumerate(lims):
-            worst = max(worst, lo - bank.q[i, j], bank.q[i, j] - hi)
-    return worst
-
-
-def _settings_run(env, setting: str, seed: int, ticks: int) -> Dict[str, Any]:
-    env.reset(seed=seed)
-    SETTINGS[setting][1](env)
-    timer = _Timed(env.sim.step)
-    env.sim.step = timer
-    n, close = ticks // env.ticks_per_step, int(CLOSE_S * env.control_hz)
-    excess, closed = 0.0, None
-    t0 = time.thread_time()
-    for k in range(n):
-        env.step(grasp_action(k, env.control_hz))
-        excess = max(excess, _limit_excess(env))
-        if k + 1 == min(close, n):  # end of closing (or of a shorter run)
-            closed = env.task.digit_forces()
-    wall = time.thread_time() - t0
-    return {"step_us": timer.spent / ticks * 1e6, "env_us": wall / ticks * 1e6, "closed_forces": closed,
-            "end": _grasp_state(env), "limit_excess_rad": excess}
-
-
-def measure_settings(obj: str, seeds: Sequence[int], ticks: int) -> Dict[str, Any]:
-    """Per setting: median in-situ step and env.step cost [us/tick] over the seeds, and against the default
-    run of the same seed: mean |change| of the digit forces at the end of closing and at the end [N], of
-    the PSF joint angles at the end [deg], of the lift [mm]; the worst joint-limit excess [deg]."""
-    from envs.hand_grasp import HandGraspEnv
-
-    env = HandGraspEnv(objects=obj, jitter=0.005, control_hz=50)
-    runs: Dict[str, List[Dict[str, Any]]] = {s: [] for s in SETTINGS}
-    for seed in seeds:
-        for s in SETTINGS:  # interleaved
-            runs[s].append(_settings_run(env, s, seed, ticks))
-    env.close()
-    out: Dict[str, Any] = {}
-    for s, rs in runs.items():
-        base = runs["default"]
-        d_closed = [float(np.mean(np.abs(r["closed_forces"] - b["closed_forces"]))) for r, b in zip(rs, base)]
-        d_end = [float(np.mean(np.abs(r["end"]["digit_forces_N"] - b["end"]["digit_forces_N"]))) for r, b in zip(rs, base)]
-        d_q = [float(np.degrees(np.mean(np.abs(r["end"]["q_rad"] - b["end"]["q_rad"])))) for r, b in zip(rs, base)]
-        d_lift = [abs(r["end"]["lift_m"] - b["end"]["lift_m"]) * 1e3 for r, b in zip(rs, base)]
-        out[s] = {"description": SETTINGS[s][0],
-                  "step_us_per_tick": float(np.median([r["step_us"] for r in rs])),
-                  "env_us_per_tick": float(np.median([r["env_us"] for r in rs])),
-                  "closed_force_change_N": float(np.mean(d_closed)), "end_force_change_N": float(np.mean(d_end)),
-                  "end_angle_change_deg": float(np.mean(d_q)), "lift_change_mm": float(np.mean(d_lift)),
-                  "mean_closed_force_N": float(np.mean([np.sum(r["closed_forces"]) for r in rs])),
-                  "mean_lift_mm": float(np.mean([r["end"]["lift_m"] for r in rs]) * 1e3),
-                  "limit_excess_deg": float(np.degrees(max(r["limit_excess_rad"] for r in rs)))}
-    base = out["default"]
-    for s in out.values():
-        s["step_vs_default"] = s["step_us_per_tick"] / base["step_us_per_tick"]
-        s["env_vs_default"] = s["env_us_per_tick"] / base["env_us_per_tick"]
-    return {"object": obj, "seeds": list(seeds), "ticks": ticks, "settings": out}
-
-
-def settings_report(rows: Sequence[Dict[str, Any]]) -> List[str]:
-    lines = ["## Engine settings: cost and accuracy", "",
-             "Each setting applied after reset; seeds with 5 mm placement jitter; changes are against the default "
-             "run of the same seed (mean |change|); `reorder` is the spread of a pure reordering of the same "
-             "physics, the yardstick for the others.", ""]
-    for r in rows:
-        lines += [f"### {r['object']} ({len(r['seeds'])} seeds x {r['ticks']} ticks)", "",
-                  "| setting | step us/tick | vs default | env us/tick | dF closed N | dF end N | dq end deg | "
-                  "d lift mm | sum F closed N | lift mm | limit excess deg |", "|---|---|---|---|---|---|---|---|---|---|---|"]
-        for name, s in r["settings"].items():
-            lines.append(f"| {name} | {s['step_us_per_tick']:.1f} | {s['step_vs_default']:.3f} | {s['env_us_per_tick']:.1f} | "
-                         f"{s['closed_force_change_N']:.2f} | {s['end_force_change_N']:.2f} | "
-                         f"{s['end_angle_change_deg']:.2f} | {s['lift_change_mm']:.2f} | {s['mean_closed_force_N']:.1f} | "
-                         f"{s['mean_lift_mm']:.1f} | {s['limit_excess_deg']:.2f} |")
-        lines.append("")
-    lines += ["Settings: " + "; ".join(f"`{k}`: {v[0]}" for k, v in SETTINGS.items()) + ".", ""]
+def hot_path_report(h: Dict[str, Any]) -> List[str]:
+    lines = ["# Hot path (pyinstrument, env.step only)", ""]
+    for p in h["profiles"]:
+        lines += [f"## {p['scene']} ({p['ticks']} ticks, {p['step_s'] * 1e6 / max(p['ticks'], 1):.0f} us/tick under "
+                  "the profiler)", "", "Inclusive share of env.step: " +
+                  ", ".join(f"{k} {v:.1f} %" for k, v in sorted(p["parts_percent"].items(), key=lambda kv: -kv[1])),
+                  "", "Most self time: " + ", ".join(f"{k} {v:.1f} %" for k, v in p["top_self_percent"]), ""]
+    lines += ["## Soft contact before / after (one run, alternating, same seeds)", "",
+              "| scene | legacy us/tick (median) | current | legacy / current (min / median) | bit-identical |",
+              "|---|---|---|---|---|"]
+    for c in h["soft_contact_before_after"]:
+        u, r = c["us_per_tick"], c["legacy_over_current"]
+        lines.append(f"| {c['scene']} | {u['legacy']['median']:.1f} | {u['current']['median']:.1f} | "
+                     f"{r['min']:.3f} / {r['median']:.3f} | {c['bit_identical']} |")
+    lines += ["", f"Arm joint read (`Arm.joint_angles`, twice per TendonHandEnv step): {h['arm_joint_read_us']:.1f} us "
+                  "per call.", ""]
     return lines
 
 
 def main() -> Dict[str, Any]:
-    args = parse_args(NAME, "FingerBench physics steps/s with and without the tendon/SEA layer")
+    args = parse_args(NAME, "simulator and firmware speed figures beside their targets")
     directory = out_dir(args.out, NAME)
-    steps, repeats = (2000, 1) if args.quick else (20000, 3)
-    result = measure(steps, repeats)
-    goals = {"real_time_factor_min": 20.0, "layer_overhead_max": 2.5}
-    summary = {
-        "experiment": NAME, "quick": args.quick, "steps": steps, "repeats": repeats,
-        "machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine()},
-        **result, "goals": goals,
-        "checks": {"env_at_least_20x_real_time": result["real_time_factor"]["env"] >= goals["real_time_factor_min"],
-                   "layer_overhead_at_most_2_5x": result["overhead_vs_bare"]["layer"] <= goals["layer_overhead_max"]},
-    }
-    h_ticks, h_repeats = (600, 2) if args.quick else (3000, 5)
-    summary["hand_grasp"] = {"ticks": h_ticks, "repeats": h_repeats, "control_hz": 50,
-                             "objects": [measure_hand_grasp(o, h_ticks, h_repeats) for o in HAND_OBJECTS],
+    n = _sizes(args.quick)
+    load_start = machine_load()
+    summary: Dict[str, Any] = {"experiment": NAME, "quick": args.quick, "sizes": {k: list(v) if isinstance(v, tuple) else v
+                                                                       for k, v in n.items()},
+                               "machine": {"python": platform.python_version(),
+                                           "processor": platform.processor() or platform.machine(),
+                                           "load_at_start": load_start},
+                               "goals": GOALS, "timer_us_per_call": timer_cost()}
+    took: Dict[str, float] = {}
+    t0 = time.perf_counter()
+    summary["envs"] = {s: _bench_envs.measure_scene(s, n["scene_ticks"], n["scene_repeats"]) for s in SCENE_ORDER}
+    took["envs"], t0 = time.perf_counter() - t0, time.perf_counter()
+    summary["hot_path"] = {
+        "profiles": [_bench_hotpath.profile_scene(s, t) for s, t in n["profile_ticks"].items()],
+        "soft_contact_before_after": [_bench_hotpath.compare_soft_contact(s, t, n["compare_repeats"])
+                                      for s, t in n["compare_ticks"].items()],
+        "arm_joint_read_us": _bench_hotpath.arm_joint_read_us()}
+    took["hot_path"], t0 = time.perf_counter() - t0, time.perf_counter()
+    summary["profile_solve"] = _bench_solve.measure_solve(n["solve_repeats"], x_max=n["solve_x_max"],
+                                                          thumb_x_max=min(n["solve_x_max"], 32.0e-3))
+    took["profile_solve"], t0 = time.perf_counter() - t0, time.perf_counter()
+    summary["firmware"] = _bench_firmware.measure_firmware()
+    took["firmware"], t0 = time.perf_counter() - t0, time.perf_counter()
+    summary["vec_env"] = [_bench_vec.measure_scaling(e, n["vec_steps"], n["vec_repeats"]) for e in n["vec_envs"]]
+    took["vec_env"], t0 = time.perf_counter() - t0, time.perf_counter()
+    summary["hand_grasp"] = {"ticks": n["hand_ticks"], "repeats": n["hand_repeats"], "control_hz": 50,
+                             "objects": [measure_hand_grasp(o, n["hand_ticks"], n["hand_repeats"]) for o in HAND_OBJECTS],
                              "goals": HAND_GOALS}
-    seeds, s_ticks = ((0,), 600) if args.quick else ((0, 1, 2, 3), 2500)
-    summary["hand_grasp"]["engine_settings"] = [measure_settings(o, seeds, s_ticks) for o in HAND_OBJECTS]
+    summary["hand_grasp"]["engine_settings"] = [measure_settings(o, n["settings_seeds"], n["settings_ticks"])
+                                                for o in HAND_OBJECTS]
+    took["hand_grasp"] = time.perf_counter() - t0
+    summary["section_wall_s"] = took  # what each section took (wall), the run's own cost
+    summary["machine"]["load_at_end"] = machine_load()
+    summary["checks"] = checks(summary)
     write_summary(directory, summary)
-    r, o, f = result["steps_per_s"], result["overhead_vs_bare"], result["real_time_factor"]
-    lines = ["# FingerBench speed", "",
-             f"{steps} steps x best of {repeats}, one core, adaptive-grasp scene with the rigid cylinder.", "",
-             "| loop | steps/s | real-time factor | overhead vs bare |", "|---|---|---|---|",
-             f"| env.step | {r['env']:.0f} | {f['env']:.1f}x | {o['env']:.2f}x |",
-             f"| PSF layer + stepSimulation | {r['layer']:.0f} | {f['layer']:.1f}x | {o['layer']:.2f}x |",
-             f"| bare stepSimulation, in situ | {r['bare_in_situ']:.0f} | {f['bare_in_situ']:.1f}x | 1.00x |",
-             f"| bare stepSimulation, static scene | {r['bare_static']:.0f} | {f['bare_static']:.1f}x | "
-             f"(layer {o['layer_vs_static_scene']:.2f}x) |", "",
-             "Goals: >= 20x real time, layer overhead <= 2.5x bare stepping.", ""]
-    lines += [""] + hand_grasp_report(summary["hand_grasp"]) + settings_report(summary["hand_grasp"]["engine_settings"])
+    g = GOALS
+    lines = [f"Load average at start {load_start['load_average']}, at end {summary['machine']['load_at_end']['load_average']} "
+             f"({load_start['cpus']} cores; busiest at start: {', '.join(load_start['busiest'])}).", "",
+             f"Targets: FingerBench >= {g['FingerBench']['real_time_factor_min']:g}x real time, layer <= "
+             f"{g['FingerBench']['layer_vs_bare_max']:g}x bare; HandGrasp >= {g['HandGrasp']['real_time_factor_min']:g}x, "
+             f"layer <= {g['HandGrasp']['layer_vs_bare_max']:g}x, bare <= {g['HandGrasp']['bare_us_per_tick_max']:g} us/tick; "
+             f"profile solve <= {g['profile_solve_s_max']:g} s; firmware <= {g['firmware_instructions_per_tick_max']} "
+             "instructions per tick (hand).", "",
+             "Checks: " + ", ".join(f"{k} {'met' if v else 'MISSED'}" for k, v in summary["checks"].items()), ""]
+    lines += _bench_envs.report([summary["envs"][s] for s in SCENE_ORDER], summary["timer_us_per_call"])
+    lines += hot_path_report(summary["hot_path"])
+    lines += _bench_solve.report(summary["profile_solve"]) + _bench_firmware.report(summary["firmware"])
+    lines += _bench_vec.report(summary["vec_env"])
+    lines += hand_grasp_report(summary["hand_grasp"]) + _bench_hand.settings_report(summary["hand_grasp"]["engine_settings"])
     (directory / "report.md").write_text("\n".join(lines))
     print("\n".join(lines))
     return summary

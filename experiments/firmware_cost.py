@@ -62,11 +62,13 @@ def steady_free_flexion(ticks: int) -> Trace:
                  name="steady_free_flexion")
 
 
-def callgrind_per_tick(driver: Path, trace: Trace, work: Path) -> Dict[str, Any]:
+def callgrind_per_tick(driver: Path, trace: Trace, work: Path, hand: bool = True) -> Dict[str, Any]:
+    """Instructions inside ``psf_hand_step`` (the trace on all five channels) or, ``hand=False``, inside
+    ``psf_finger_step`` (one channel), over the whole trace."""
     binf = work / f"{trace.name}.bin"
-    write_binary(trace, binf, hand=True)
+    write_binary(trace, binf, hand=hand)
     outf = work / f"callgrind.{trace.name}.out"
-    r = subprocess.run(["valgrind", "--tool=callgrind", "--toggle-collect=psf_hand_step",
+    r = subprocess.run(["valgrind", "--tool=callgrind", f"--toggle-collect={'psf_hand_step' if hand else 'psf_finger_step'}",
                         f"--callgrind-out-file={outf}", str(driver), str(binf)], capture_output=True, text=True,
                        timeout=600)
     if r.returncode != 0:

@@ -1,6 +1,9 @@
-"""``experiments.bench``'s HandGrasp section (issue 9 item 9) in ``--quick`` mode: every loop's timings,
-the per-tick breakdown, the real-time factors and the layer/bare ratios are present, finite and positive
-(no timing thresholds: timings are noisy, the benchmark reports them against the goals)."""
+"""``experiments.bench`` in ``--quick`` mode (issue 12 item 7; issue 9 item 9 for HandGrasp's breakdown): every
+summary key is present with sane values: rates > 0 and min <= median, real-time factor = steps/s / 1000, the
+tendon layer's ratio to bare stepping >= 1 (the layer's time is added to the step's), both worker counts of the
+vector env measured (no timing thresholds: timings are noisy, the benchmark reports them against the goals); the firmware's
+instructions per tick within :mod:`experiments.firmware_cost`'s range; the soft contact's hot-path rewrite
+bit-identical to the legacy code on the same episodes."""
 
 from __future__ import annotations
 
@@ -11,13 +14,21 @@ from _quick import run_quick
 
 LOOPS = ("env_c", "env_python", "env_c_control_1000hz", "layer_c", "layer_python", "bare_in_situ_c", "bare_in_situ_python")
 PARTS = ("ik", "object_apply", "bank_actuate", "step", "bank_sense", "task_after", "env_rest")
+SCENES = ("FingerBench", "FingerGrasp", "HandGrasp", "BlindGrasp")
 
 
 @pytest.fixture(scope="module")
-def hand_grasp(tmp_path_factory) -> dict:
+def summary(tmp_path_factory) -> dict:
     out = tmp_path_factory.mktemp("bench")
-    summary = run_quick("bench", out)
-    assert "HandGrasp" in (out / "bench" / "report.md").read_text()
+    s = run_quick("bench", out)
+    report = (out / "bench" / "report.md").read_text()
+    for title in ("HandGrasp", "Physics, tendon layer", "Hot path", "Profile solve", "Firmware", "SubprocVecEnv"):
+        assert title in report, title
+    return s
+
+
+@pytest.fixture(scope="module")
+def hand_grasp(summary) -> dict:
     return summary["hand_grasp"]
 
 
@@ -72,3 +83,96 @@ def test_engine_settings_carry_cost_and_accuracy_against_the_default(hand_grasp)
         # the default is its own reference: no change, ratio 1
         d = s["default"]
         assert d["step_vs_default"] == 1.0 and d["closed_force_change_N"] == 0.0 and d["end_angle_change_deg"] == 0.0
+
+
+def _rate(r) -> bool:
+    return _positive(r["min"]) and _positive(r["median"]) and r["min"] <= r["median"]
+
+
+def test_every_scene_reports_physics_layer_and_env_rates(summary):
+    assert list(summary["envs"]) == list(SCENES)
+    for name, r in summary["envs"].items():
+        for key in ("physics_steps_per_s", "real_time_factor", "env_steps_per_s", "bare_steps_per_s",
+                    "layer_vs_bare", "env_vs_bare"):
+            assert _rate(r[key]), (name, key, r[key])
+        # one tick is 1 ms of simulated time: the real-time factor is steps/s over 1000
+        assert math.isclose(r["real_time_factor"]["median"], r["physics_steps_per_s"]["median"] / 1000.0, rel_tol=1e-5)
+        # env steps at the default control rate: FingerBench steps once per tick, the others every 20 ticks
+        assert r["control_hz"] == (1000 if name == "FingerBench" else 50)
+        assert math.isclose(r["env_steps_per_s"]["median"] * r["ticks_per_step"], r["physics_steps_per_s"]["median"],
+                            rel_tol=0.05)
+        # the layer's time adds to the step's in the same ticks; the whole env step costs more than its physics
+        assert r["layer_vs_bare"]["min"] > 1.0 and r["env_vs_bare"]["min"] > 1.0
+        # timers on the real code path do not change the trajectory
+        assert r["same_trajectory_in_both_loops"] is True
+        assert r["ticks"] >= summary["sizes"]["scene_ticks"]
+
+
+def test_checks_and_goals_are_reported(summary):
+    assert summary["goals"]["FingerBench"] == {"real_time_factor_min": 20.0, "layer_vs_bare_max": 2.5}
+    assert set(summary["checks"]) == {"fingerbench_real_time_20x", "fingerbench_layer_2_5x", "handgrasp_real_time_10x",
+                                      "handgrasp_layer_1_15x", "handgrasp_bare_87us", "profile_solve_2s",
+                                      "firmware_5000_instructions"}
+    assert all(isinstance(v, bool) for v in summary["checks"].values())
+    m = summary["machine"]
+    assert len(m["load_at_start"]["load_average"]) == 3 and len(m["load_at_end"]["load_average"]) == 3
+
+
+def test_soft_contact_rewrite_is_bit_identical_to_the_legacy_code(summary):
+    rows = {c["scene"]: c for c in summary["hot_path"]["soft_contact_before_after"]}
+    assert set(rows) == {"FingerGrasp", "HandGrasp"}
+    for c in rows.values():
+        assert c["soft_object"] is True  # both scenes press a soft12 cylinder: the soft contact ran
+        assert c["bit_identical"] is True, c
+        # the compared runs pressed the object (the soft contact's forces were in play) for the same ticks
+        assert c["contact_ticks"]["current"] == c["contact_ticks"]["legacy"] > 0, c["contact_ticks"]
+        assert _rate(c["legacy_over_current"]) and _rate(c["us_per_tick"]["current"]) and _rate(c["us_per_tick"]["legacy"])
+    for p in summary["hot_path"]["profiles"]:
+        assert p["step_s"] > 0 and p["top_self_percent"]
+        assert all(0.0 < v <= 100.0 + 1e-9 for v in p["parts_percent"].values())
+        assert p["parts_percent"]["step_simulation"] > 0.0
+    fg = next(p for p in summary["hot_path"]["profiles"] if p["scene"] == "FingerGrasp")
+    assert fg["parts_percent"]["soft_contact_update"] > 0.0
+    assert _positive(summary["hot_path"]["arm_joint_read_us"])
+
+
+def test_profile_solve(summary):
+    r = summary["profile_solve"]
+    assert _rate(r["finger_profile_s"]) and _rate(r["thumb_profile_s"]) and _rate(r["pip_inverse_fit_s"])
+    assert _rate(r["pip_inverse_call_us"])
+    # the excursion grid is 0.05 mm (policies.finger_model): 4 mm in quick mode is 81 SLSQP steps
+    assert r["finger_profile_rows"] == round(r["finger_x_max_mm"] / 0.05) + 1
+    assert r["target_s"] == 2.0 and isinstance(r["within_target"], bool)
+
+
+def test_firmware_instructions_per_tick_by_phase(summary):
+    fw = summary["firmware"]
+    phases = ("FREE_FLEXION", "LOADING", "HOLD")
+    for label in ("one_finger", "five_fingers"):
+        for ph in phases:
+            row = fw[label][ph]
+            # the C core's own states at both ends of the window: every channel in the phase measured
+            assert row["all_channels_in_phase"] is True, (label, ph, row)
+    for ph in phases:
+        one, five = fw["one_finger"][ph]["instructions_per_tick"], fw["five_fingers"][ph]["instructions_per_tick"]
+        # the hand runs five channels plus the coordinator and the CMC loop: more than one channel, and within
+        # experiments.firmware_cost's range for the whole hand (tests/test_firmware_cost.py: 500 < x <= 5000)
+        assert 0 < one < five <= 5000, (ph, one, five)
+    # free flexion computes the 50-sample RMSE against the reference every tick (paper Section III-C): the
+    # heaviest of the three phases for one channel and for the hand
+    for label in ("one_finger", "five_fingers"):
+        r = fw[label]
+        assert r["FREE_FLEXION"]["instructions_per_tick"] > max(r["LOADING"]["instructions_per_tick"],
+                                                                r["HOLD"]["instructions_per_tick"])
+    assert 500 < fw["five_fingers"]["whole_trace"]["instructions_per_tick"] <= 5000
+
+
+def test_subproc_vec_env_scaling(summary):
+    rows = summary["vec_env"]
+    assert [r["env_id"] for r in rows] == ["envs:TendonHand/FingerGrasp-v0"]
+    for r in rows:
+        assert r["start_method"] == "spawn"
+        assert _rate(r["one_worker"]["env_steps_per_s"]) and _rate(r["two_workers"]["env_steps_per_s"])
+        assert r["one_worker"]["n_envs"] == 1 and r["two_workers"]["n_envs"] == 2
+        assert _positive(r["speedup_2_over_1"])
+        assert len(r["load_before"]["load_average"]) == 3
