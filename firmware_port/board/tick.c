@@ -90,7 +90,14 @@ void board_watchdog_start(void)
     WDOG_WMCR(WDOG1_BASE) = 0u;
     WDOG_WMCR(WDOG2_BASE) = 0u;
     __asm__ volatile("cpsid i" ::: "memory"); /* the unlocked window is 255 bus clocks: no interrupt in it */
-    RTWDOG_CNT = RTWDOG_UNLOCK_KEY;
+    /* unlock: one 32-bit write of the key when CMD32EN is set (RM 58.3.2), else its two 16-bit halves, low
+     * half first (the order NXP's SystemInit uses, since the ROM may leave either mode) */
+    if ((RTWDOG_CS & RTWDOG_CS_CMD32EN) != 0u) {
+        RTWDOG_CNT = RTWDOG_UNLOCK_KEY;
+    } else {
+        RTWDOG_CNT = RTWDOG_UNLOCK_KEY & 0xFFFFu;
+        RTWDOG_CNT = RTWDOG_UNLOCK_KEY >> 16;
+    }
     while ((RTWDOG_CS & RTWDOG_CS_ULK) == 0u) {
     }
     RTWDOG_WIN = 0u;
