@@ -362,6 +362,7 @@ def run_sim(sim: Path, scenario: str) -> dict:
     r = subprocess.run([str(sim)], capture_output=True, text=True, timeout=60,
                        env={"PSF_SIM_SCENARIO": scenario, "PATH": "/usr/bin:/bin"})
     assert r.returncode == 0, r.stderr
+    assert "bad_frames=0 " in r.stdout  # every STATUS and EVENT frame the board sent has its length and CRC
     out: dict = {"drive": [], "events": [], "status": []}
     for line in r.stdout.splitlines():
         p = line.split()

@@ -15,7 +15,8 @@
  *   badcal   as link, but channel 2's calibration slope is NaN (psf_hand_init refuses the config)
  *   overrun  as link, but the work of tick 200 overruns: tick 201 is skipped
  * Output on stdout: "D tick channel duty" whenever a channel's applied output changes, "E tick source
- * event" per EVENT frame, "S tick flags" per STATUS frame, then one "SUMMARY key=value ..." line. */
+ * event" per EVENT frame, "S tick flags" per STATUS frame (each checked for its length and CRC), then one
+ * "SUMMARY key=value ..." line. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -42,6 +43,7 @@ static char g_scenario[16] = "link";
 static uint8_t g_rx[64];
 static uint32_t g_rx_n;
 static uint32_t g_rx_i;
+static uint32_t g_bad_frames; /* board -> host frames whose length or CRC is wrong */
 
 static void log_outputs(void)
 {
@@ -87,8 +89,8 @@ uint32_t board_tick_wait(void)
         log_outputs(); /* what the previous tick left on the outputs */
     }
     if (g_tick >= g_end) {
-        printf("SUMMARY ticks=%u done=%u overruns=%u wdog=%d first_drive=%d last_drive=%d\n", g_tick, g_done,
-               g_overruns, g_wdog_tick == 0xFFFFFFFFu ? -1 : (int)g_wdog_tick,
+        printf("SUMMARY ticks=%u done=%u overruns=%u bad_frames=%u wdog=%d first_drive=%d last_drive=%d\n", g_tick,
+               g_done, g_overruns, g_bad_frames, g_wdog_tick == 0xFFFFFFFFu ? -1 : (int)g_wdog_tick,
                g_first_drive == 0xFFFFFFFFu ? -1 : (int)g_first_drive,
                g_last_drive == 0xFFFFFFFFu ? -1 : (int)g_last_drive);
         exit(0);
@@ -197,7 +199,12 @@ bool board_link_getc(uint8_t *b)
 
 bool board_link_send(const uint8_t *data, uint32_t n)
 {
-    /* one call is one whole frame (hal.c encodes and sends frame by frame) */
+    /* one call is one whole frame (hal.c encodes and sends frame by frame): check it as the host would */
+    if (n < PSF_FRAME_OVERHEAD || data[0] != PSF_FRAME_SYNC0 || data[1] != PSF_FRAME_SYNC1 ||
+        n != PSF_FRAME_OVERHEAD + data[3] || psf_crc8(0u, &data[2], n - 3u) != data[n - 1u]) {
+        ++g_bad_frames;
+        return true;
+    }
     if (n >= PSF_FRAME_OVERHEAD && data[2] == PSF_FRAME_EVENT) {
         printf("E %u %u %u\n", (unsigned)data[4] | (unsigned)data[5] << 8 | (unsigned)data[6] << 16 |
                (unsigned)data[7] << 24, (unsigned)data[8], (unsigned)data[9]);
