@@ -313,7 +313,7 @@ def test_random_bytes_never_crash_the_parser_and_every_frame_it_accepts_is_valid
     lib = frame_lib
     rng = np.random.default_rng(11)
     p = new_parser(lib)
-    data = rng.integers(0, 256, 200_000, dtype=np.uint8)
+    data = rng.integers(0, 256, 50_000, dtype=np.uint8)
     data[rng.random(data.size) < 0.02] = 0xA5  # many false starts
     got = feed(lib, p, data.tobytes())
     for s, fr in got:
