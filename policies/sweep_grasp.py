@@ -17,8 +17,12 @@ Sequence, as in the paper:
 4. **Approach**: the hand backs off, rises, turns its fingers from down to along +x and comes down over the
    object from above (the pre-grasp pose of HandGrasp, turned to face +y,
    :func:`hand_urdf.grasp_geometry.side_grasp_pose`); after a dorsal contact it first goes round to the
-   object's other side ("from behind") and sweeps palmar onto it again. A descent the arm's encoders show
-   stalled (the hand landed on the object) is retried from above with the pose moved (``retry_offsets``).
+   object's other side ("from behind") and sweeps palmar onto it again. The descent waits for the arm to be
+   at rest and then drives the *commanded* palm position onto the grasp pose (``SweepAndGrasp._descend``
+   says why: the target the env integrates leads the measured pose). A descent the arm's encoders show
+   stalled (the hand landed on the object) is retried from above with the pose moved (``retry_offsets``);
+   one stalled within 3 mm of the grasp height ends there (landed), its command brought back to the
+   measured pose so that the arm does not press on.
 5. **Grasp**: the coordinator's grasp layer (thumb opposition, contact-pause, loading with rigidity
    evaluation, halting on soft objects), then the lift and the hold (as
    :class:`experiments._controllers.RuleBasedHandGrasp` does from a known pose).
@@ -116,6 +120,10 @@ class SweepConfig:
     retry_offsets: Tuple[Tuple[float, float], ...] = ((0.0, -0.006), (0.008, -0.003), (-0.008, -0.003))
     stall_steps: int = 10  # control steps over which the descent must make progress
     stall_progress: float = 1.0e-3  # m it must descend over them
+    # before the descent the arm must be at rest (its commanded pose is then where it is): the palm moves less
+    # than this per control step for ``rest_steps`` steps
+    rest_motion: float = 2.0e-4
+    rest_steps: int = 3
     lift_height: float = 0.05
     lift_speed: float = 0.05
     hold_time: float = 2.5  # s held after the lift before the host stops (the task's success takes 2 s)
@@ -239,6 +247,8 @@ class SweepAndGrasp:
         self._probe_end = 0.0
         self._heights: List[float] = []
         self._grasp_pose = np.zeros(3)
+        self._command: Optional[np.ndarray] = None  # the palm position the host has commanded (DESCEND)
+        self._rest: Tuple[Optional[np.ndarray], int] = (None, 0)
 
     def __call__(self, r) -> Tuple[np.ndarray, float]:
         c = self.coordinator
@@ -438,21 +448,31 @@ class SweepAndGrasp:
             if done:
                 if thumb_opposed(obs["thumb_rotation"][0], self.calibration, self.observation, self.grasp_config,
                                  GraspType.POWER):
-                    p, _ = self._pose(obs)
-                    self._goals = [(p - np.array([0.0, 0.0, cfg.descent]), SIDE_GRASP_ROTATION, cfg.descent_speed)]
                     self._heights = []
+                    self._command = None
+                    self._rest = (None, 0)
                     self._enter(Stage.DESCEND)
                 return zero
             return a
         if s == Stage.DESCEND:
-            a, done = self._follow(obs, control_dt)
+            a, done = self._descend(obs, control_dt)
+            if a is None:  # waiting for the arm to come to rest
+                return zero
             p, _ = self._pose(obs)
             self._heights.append(float(p[2]))
             goal_z = self._grasp_pose[2]
-            if (not done and len(self._heights) > cfg.stall_steps and p[2] > goal_z + 3e-3
-                    and self._heights[-cfg.stall_steps - 1] - p[2] < cfg.stall_progress):
+            stalled = (not done and len(self._heights) > cfg.stall_steps
+                       and self._heights[-cfg.stall_steps - 1] - p[2] < cfg.stall_progress)
+            if stalled and p[2] > goal_z + 3e-3:
                 self._retry_descent(p)
                 return zero
+            if stalled:
+                # landed within 3 mm of the grasp height (the table or the object's top took the hand): the
+                # descent is over where the hand is; the command comes back to the measured pose, so the arm
+                # stops pressing (the arm's encoders are how the host senses it)
+                a = self._command_to(p, control_dt, self.ee_speed)
+                self._command = p.copy()
+                done = True
             if done:
                 self._wait += 1
                 if self._wait > cfg.grasp_settle_steps:
@@ -530,6 +550,45 @@ class SweepAndGrasp:
         over = grasp + np.array([0.0, 0.0, cfg.descent])
         self._goals = [(back, SWEEP_ROTATION, cfg.travel_speed), (high, SWEEP_ROTATION, cfg.travel_speed),
                        (high, SIDE_GRASP_ROTATION, cfg.travel_speed), (over, SIDE_GRASP_ROTATION, cfg.travel_speed)]
+
+    def _command_to(self, goal: np.ndarray, dt: float, speed: float) -> np.ndarray:
+        """Action (12,) moving the commanded palm position (``self._command``) toward ``goal`` (3,) [m] by at
+        most ``speed`` [m/s] x ``dt`` this step, and the command moved by what the env will integrate."""
+        a = np.zeros(ACTION_SIZE, dtype=np.float32)
+        d = goal - self._command
+        n = float(np.linalg.norm(d))
+        if n > 0.0:
+            step = d if n <= speed * dt else d * (speed * dt / n)
+            a[LINEAR] = (step / dt / self.ee_speed).astype(np.float32)
+            # the env integrates the float32 action times ee_speed over the control period
+            self._command = self._command + a[LINEAR].astype(np.float64) * self.ee_speed * dt
+        return a
+
+    def _descend(self, obs, dt: float) -> Tuple[Optional[np.ndarray], bool]:
+        """The descent onto the grasp pose: (action or None while the arm comes to rest, reached).
+
+        The env integrates the host's velocity commands into the arm's target, which the measured pose lags (up
+        to ~30 mm at 0.25 m/s: the arm's acceleration limit). Driving the *measured* pose onto a goal leaves
+        the target beyond it, and the arm goes on there: after the approach it overshot by up to 26 mm, and a
+        descent planned 0.15 m below that pose pressed the palm into the table with 170-960 N (the soak, seed
+        4001). So the descent waits until the arm is at rest (the target is then where the arm is), then
+        drives the *commanded* position onto the grasp pose (:attr:`_grasp_pose`, absolute) at
+        ``descent_speed``: the target never passes the grasp pose and the arm stops there. The rotation is
+        steered on the measured pose as before (it is already at the grasp rotation after the approach)."""
+        cfg = self.config
+        p, r = self._pose(obs)
+        if self._command is None:
+            last, n = self._rest
+            n = n + 1 if last is not None and float(np.linalg.norm(p - last)) < cfg.rest_motion else 0
+            self._rest = (p, n)
+            if n < cfg.rest_steps:
+                return None, False
+            self._command = p.copy()
+        a, _ = self._drive(obs, p, SIDE_GRASP_ROTATION, cfg.descent_speed, dt)
+        a[LINEAR] = self._command_to(self._grasp_pose, dt, cfg.descent_speed)[LINEAR]
+        err = float(np.linalg.norm(self._grasp_pose - p))
+        ang = float(np.linalg.norm(_rotvec(SIDE_GRASP_ROTATION @ r.T)))
+        return a, err < cfg.tolerance and ang < cfg.angle_tolerance
 
     def _retry_descent(self, p: np.ndarray) -> None:
         """The descent stalled: rise back over the grasp pose moved by the next retry offset (or give up)."""
