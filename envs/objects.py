@@ -208,6 +208,20 @@ def thumb_cylinder_centre(thumb: ThumbParams, pad: FingertipPad, contact_angle: 
     return float(cu), float(cv)
 
 
+def _interp2(x: float, xp: Sequence[float], fa: Sequence[float], fb: Sequence[float]) -> Tuple[float, float]:
+    """(``_interp(x, xp, fa)``, ``_interp(x, xp, fb)``) with one search of ``xp``: the pad's two tables share
+    their abscissa (the series contact's force and the object's share of the approach)."""
+    if x >= xp[-1]:
+        return fa[-1], fb[-1]
+    if x < xp[0]:
+        return fa[0], fb[0]
+    j = bisect.bisect_right(xp, x) - 1
+    if xp[j] == x:
+        return fa[j], fb[j]
+    dx, h = x - xp[j], xp[j + 1] - xp[j]
+    return (fa[j + 1] - fa[j]) / h * dx + fa[j], (fb[j + 1] - fb[j]) / h * dx + fb[j]
+
+
 def _interp(x: float, xp: Sequence[float], fp: Sequence[float]) -> float:
     """``np.interp(x, xp, fp)`` for a scalar ``x``, a strictly increasing ``xp`` and finite tables, bit for bit
     (numpy's compiled formula: ``fp[j]`` on a knot, else ``slope * (x - xp[j]) + fp[j]``; clamped at the
@@ -383,7 +397,7 @@ class SoftContact:
                 if pad is None:
                     f_el, share = law.force(d), d
                 else:  # pad and object in series: the object takes its share of the approach
-                    f_el, share = _interp(d, pad[4], pad[5]), _interp(d, pad[4], pad[6])
+                    f_el, share = _interp2(d, pad[4], pad[5], pad[6])
                 fn = f_el - damping * vn * ramp
                 if not fn > 0.0:  # max(0.0, fn): 0.0 for a negative, -0.0 or NaN value
                     fn = 0.0
@@ -436,7 +450,16 @@ class SoftContact:
         and distal every tick, mostly with no contact at all (then both are ``sum()`` of nothing, 0)."""
         if not self._state:
             return 0, 0
-        return self.normal_forces(body, first), self.normal_forces(body, second)
+        a, b = set(first), set(second)
+        fa: List[float] = []
+        fb: List[float] = []
+        for (bb, link), st in self._state.items():  # one pass; each sum over its contacts in their order
+            if bb == body:
+                if link in a:
+                    fa.append(st[1])
+                if link in b:
+                    fb.append(st[1])
+        return sum(fa), sum(fb)
 
     @property
     def max_indentation(self) -> float:

@@ -1,10 +1,12 @@
 """``experiments.bench``'s hot-path section (issue 12 item 7): where ``env.step`` spends its time, and the
 before/after of what was fixed, measured in one run.
 
-* **Profile**: pyinstrument (sampling every 0.2 ms) over the scripted FingerGrasp and HandGrasp scenes
-  (:mod:`experiments._bench_drivers`), only ``env.step`` calls: the inclusive share of the step of each
-  named part (the soft contact's update, apply and force readers; the tendon layer; ``stepSimulation``; the
-  task's readers) and the functions with the most self time.
+* **Profile**: py-spy (:mod:`experiments._bench_spy`; pyinstrument, sampling every 0.2 ms, where py-spy is
+  missing) over the scripted FingerGrasp and HandGrasp scenes (:mod:`experiments._bench_drivers`), only
+  ``env.step``: the inclusive share of the step of each named part (the soft contact's update, apply and force
+  readers; the tendon layer; ``stepSimulation``; the task's readers) and the functions with the most self time.
+  pyinstrument's per-call hook inflates small functions (it gave the two-line force readers 19 % of
+  FingerGrasp's step, where they cost 5 us of ~80); py-spy samples from outside the process.
 * **Before/after**: the soft contact's hot path as it was (:mod:`experiments._bench_legacy`, swapped in after
   every reset) against the current :class:`envs.objects.SoftContact`, per repeat alternating which runs
   first, the same seeds; reported as the ratio legacy / current of thread CPU time per tick (min and median
@@ -155,3 +157,13 @@ def arm_joint_read_us(calls: int = 2000) -> float:
     us = (time.thread_time() - t0) / calls * 1e6
     driver.env.close()
     return us
+
+
+def profile(name: str, ticks: int) -> Dict[str, Any]:
+    """The scene's profile with py-spy (:mod:`experiments._bench_spy`: sampling from outside, unbiased for
+    small functions) where it is installed, else with pyinstrument (:func:`profile_scene`)."""
+    from ._bench_spy import py_spy, spy_scene
+
+    if py_spy() is not None:
+        return spy_scene(name, ticks, NAMED_PARTS)
+    return {**profile_scene(name, ticks), "profiler": "pyinstrument 0.2 ms"}

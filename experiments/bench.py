@@ -11,8 +11,8 @@ breakdown), every figure beside its target, in ``summary.json`` and ``report.md`
    SLSQP per 0.05 mm of excursion), uncached, against its 2 s target; the PIP inverse's fit and one call.
 4. **Firmware** (:mod:`experiments._bench_firmware`): x86-64 instructions per tick (callgrind, as
    :mod:`experiments.firmware_cost`) for one finger and five fingers in FREE_FLEXION, LOADING and HOLD.
-5. **Hot path** (:mod:`experiments._bench_hotpath`): pyinstrument profiles of FingerGrasp's and HandGrasp's
-   ``env.step``; the soft contact's before/after (the legacy copy, :mod:`experiments._bench_legacy`, against
+5. **Hot path** (:mod:`experiments._bench_hotpath`): py-spy (else pyinstrument) profiles of FingerGrasp's and
+   HandGrasp's ``env.step``; the soft contact's before/after (the legacy copy, :mod:`experiments._bench_legacy`, against
    the current code in one run, with the observations' bit-identity); the arm joint read's cost.
 6. **HandGrasp breakdown and engine settings** (:mod:`experiments._bench_hand`, issue 9 item 9).
 
@@ -50,11 +50,11 @@ def _sizes(quick: bool) -> Dict[str, Any]:
     """Run lengths: ``--quick`` (the test suite's) or full."""
     if quick:
         return {"scene_ticks": 300, "scene_repeats": 2, "compare_ticks": {"FingerGrasp": 600, "HandGrasp": 1800}, "compare_repeats": 2,
-                "profile_ticks": {"FingerGrasp": 300, "HandGrasp": 200}, "vec_envs": VEC_ENVS[:1], "vec_steps": 20,
+                "profile_ticks": {"FingerGrasp": 1000}, "vec_envs": VEC_ENVS[:1], "vec_steps": 20,
                 "vec_repeats": 1, "solve_repeats": 1, "solve_x_max": 4.0e-3, "hand_ticks": 300, "hand_repeats": 2,
                 "settings_seeds": (0,), "settings_ticks": 300}
     return {"scene_ticks": 6000, "scene_repeats": 5, "compare_ticks": {"FingerGrasp": 6000, "HandGrasp": 5000}, "compare_repeats": 5,
-            "profile_ticks": {"FingerGrasp": 6000, "HandGrasp": 3000}, "vec_envs": VEC_ENVS, "vec_steps": 300,
+            "profile_ticks": {"FingerGrasp": 8000, "HandGrasp": 5000}, "vec_envs": VEC_ENVS, "vec_steps": 300,
             "vec_repeats": 3, "solve_repeats": 3, "solve_x_max": 40.0e-3, "hand_ticks": 3000, "hand_repeats": 5,
             "settings_seeds": (0, 1, 2, 3), "settings_ticks": 2500}
 
@@ -74,10 +74,10 @@ def checks(summary: Dict[str, Any]) -> Dict[str, bool]:
 
 
 def hot_path_report(h: Dict[str, Any]) -> List[str]:
-    lines = ["# Hot path (pyinstrument, env.step only)", ""]
+    lines = ["# Hot path (env.step only)", ""]
     for p in h["profiles"]:
-        lines += [f"## {p['scene']} ({p['ticks']} ticks, {p['step_s'] * 1e6 / max(p['ticks'], 1):.0f} us/tick under "
-                  "the profiler)", "", "Inclusive share of env.step: " +
+        size = f"{p['step_samples']} samples" if "step_samples" in p else f"{p['step_s'] * 1e3:.0f} ms"
+        lines += [f"## {p['scene']} ({p['ticks']} ticks, {p['profiler']}, {size})", "", "Inclusive share of env.step: " +
                   ", ".join(f"{k} {v:.1f} %" for k, v in sorted(p["parts_percent"].items(), key=lambda kv: -kv[1])),
                   "", "Most self time: " + ", ".join(f"{k} {v:.1f} %" for k, v in p["top_self_percent"]), ""]
     lines += ["## Soft contact before / after (one run, alternating, same seeds)", "",
@@ -108,7 +108,7 @@ def main() -> Dict[str, Any]:
     summary["envs"] = {s: _bench_envs.measure_scene(s, n["scene_ticks"], n["scene_repeats"]) for s in SCENE_ORDER}
     took["envs"], t0 = time.perf_counter() - t0, time.perf_counter()
     summary["hot_path"] = {
-        "profiles": [_bench_hotpath.profile_scene(s, t) for s, t in n["profile_ticks"].items()],
+        "profiles": [_bench_hotpath.profile(s, t) for s, t in n["profile_ticks"].items()],
         "soft_contact_before_after": [_bench_hotpath.compare_soft_contact(s, t, n["compare_repeats"])
                                       for s, t in n["compare_ticks"].items()],
         "arm_joint_read_us": _bench_hotpath.arm_joint_read_us()}

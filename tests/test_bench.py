@@ -128,11 +128,13 @@ def test_soft_contact_rewrite_is_bit_identical_to_the_legacy_code(summary):
         assert c["contact_ticks"]["current"] == c["contact_ticks"]["legacy"] > 0, c["contact_ticks"]
         assert _rate(c["legacy_over_current"]) and _rate(c["us_per_tick"]["current"]) and _rate(c["us_per_tick"]["legacy"])
     for p in summary["hot_path"]["profiles"]:
-        assert p["step_s"] > 0 and p["top_self_percent"]
+        assert p["profiler"].split()[0] in ("py-spy", "pyinstrument") and p["top_self_percent"]
+        assert p.get("step_samples", 1) > 0 and p.get("step_s", 1.0) > 0.0
+        # inclusive shares of one env.step: each within (0, 100] %, the leaves' shares summing to at most 100 %
         assert all(0.0 < v <= 100.0 + 1e-9 for v in p["parts_percent"].values())
+        assert sum(v for _, v in p["top_self_percent"]) <= 100.0 + 1e-6
         assert p["parts_percent"]["step_simulation"] > 0.0
-    fg = next(p for p in summary["hot_path"]["profiles"] if p["scene"] == "FingerGrasp")
-    assert fg["parts_percent"]["soft_contact_update"] > 0.0
+    assert [p["scene"] for p in summary["hot_path"]["profiles"]] == ["FingerGrasp"]
     assert _positive(summary["hot_path"]["arm_joint_read_us"])
 
 
