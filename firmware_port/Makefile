@@ -64,8 +64,8 @@ target: | $(BUILD)/target
 # Linked with -nostdlib: no libc, no libgcc, no crt0; an undefined symbol is a link error, so the image is
 # libc-free by construction. The size report gives flash (image length incl. boot headers and .data's load
 # image) and DTCM (.data + .bss: the core's state) against their regions.
-BOARD_C := board/startup.c board/boot_header.c board/tick.c board/pwm.c board/sensors.c board/link.c board/hal.c \
-           board/main.c \
+BOARD_C := board/startup.c board/boot_header.c board/clocks.c board/tick.c board/pwm.c board/sensors.c board/ads1015.c \
+           board/quad.c board/calrec.c board/link.c board/hal.c board/main.c \
            src/psf_frame.c
 IMAGE := $(BUILD)/image/psf_teensy41.elf
 image: | $(BUILD)/image
@@ -79,7 +79,8 @@ image: | $(BUILD)/image
 	sym() { $(ARM_NM) $(IMAGE) | awk -v n=$$1 '$$3 == n {print "0x" $$1}'; }; \
 	flash=$$(( $$(sym __flash_image_len) )); bss0=$$(( $$(sym __data_start) )); bss1=$$(( $$(sym __bss_end) )); \
 	echo "image $(IMAGE)"; \
-	echo "region FLASH used $$flash of $$((7936 * 1024)) bytes (boot headers, vectors, code, tables, .data load)"; \
+	echo "region FLASH used $$flash of $$((7932 * 1024)) bytes (boot headers, vectors, code, tables, .data load)"; \
+	echo "region CALIB 4096 bytes at $$(sym __calib_start) (the calibration record's sector, not in the image)"; \
 	echo "region DTCM used $$((bss1 - bss0)) of $$((128 * 1024)) bytes (.data + .bss), stack $$((0x20020000 - bss1)) bytes"; \
 	echo "region ITCM used 0 of $$((128 * 1024)) bytes; OCRAM2 used 0 of $$((512 * 1024)) bytes"; \
 	$(ARM_SIZE) -A -x $(IMAGE) | awk 'NR > 2 && $$2 > 0 && $$1 !~ /^\.(debug|ARM\.attributes|comment)/'
@@ -118,8 +119,8 @@ $(BUILD)/qemu:
 # ---- board/main.c and board/hal.c on the host, over board/sim_board.c (scripted link, minimal plant) ----
 boardsim: $(BUILD)/host/psf_board_sim
 $(BUILD)/host/psf_board_sim: $(CORE) src/psf_frame.c board/hal.c board/main.c board/sim_board.c board/board.h \
-                             include/psf_fw.h include/psf_hal.h include/psf_frame.h | $(BUILD)/host
-	$(CC) $(HOST_CFLAGS) -Iboard -o $@ $(CORE) src/psf_frame.c board/hal.c board/main.c board/sim_board.c
+                             board/calrec.c board/calrec.h include/psf_fw.h include/psf_hal.h include/psf_frame.h | $(BUILD)/host
+	$(CC) $(HOST_CFLAGS) -Iboard -o $@ $(CORE) src/psf_frame.c board/hal.c board/main.c board/sim_board.c board/calrec.c
 
 clean:
 	rm -rf $(BUILD)

@@ -38,7 +38,8 @@ needs_qemu = pytest.mark.skipif(not (ARM and QEMU),
                                 reason="arm-none-eabi-gcc or qemu-system-arm missing (scripts/test.sh installs them)")
 
 FLASH = 0x60000000
-FLASH_LEN = 7936 * 1024
+FLASH_LEN = 7932 * 1024  # 7936 KB below the EEPROM area, less the calibration sector
+CALIB = 0x607BF000  # board/calrec.h CALREC_ADDR: its own 4 KB sector
 DTCM = 0x20000000
 DTCM_LEN = 128 * 1024  # board/reset.S sets the FlexRAM split 128/128/256 KB
 CORE_RAM_GOAL = 8 * 1024  # the target build's RAM goal for the core's state (test_firmware_build)
@@ -172,6 +173,20 @@ def test_cortex_m7_vector_table(image):
     assert words[1] == elf.symbols["psf_reset_handler"][0] | 1
     assert words[15] == elf.symbols["board_systick_isr"][0] | 1  # the 1 kHz tick
     assert words[16 + 25] == elf.symbols["board_lpuart6_isr"][0] | 1  # LPUART6: the host link
+    assert words[16 + 81] == elf.symbols["board_gpio1_hi_isr"][0] | 1  # GPIO1 16..31: the encoder lines
+
+
+@needs_arm
+def test_the_calibration_record_has_its_own_flash_sector_outside_the_image(image):
+    elf, report = image
+    typ, addr, _off, size = elf.sections[".calib"]
+    assert (typ, addr, size) == (8, CALIB, 4096)  # SHT_NOBITS: reserved, never written by flashing the image
+    assert CALIB == FLASH + FLASH_LEN and CALIB + 4096 == FLASH + 7936 * 1024  # the last sector below EEPROM
+    assert CALIB % 4096 == 0  # one erase sector of the W25Q64JV
+    assert elf.symbols["__calib_start"][0] == CALIB  # what board/sensors.c reads
+    end = max(a + s for t, a, _o, s in elf.sections.values() if t == 1 and FLASH <= a < CALIB)
+    assert end <= CALIB
+    assert "region CALIB 4096 bytes at 0x607bf000" in report
 
 
 @needs_arm
@@ -398,9 +413,11 @@ def test_board_main_never_drives_without_a_host(board_sim):
     assert all(not f & LINK_OK for _t, f in o["status"])
 
 
-@pytest.mark.parametrize("scenario", ["fpscr", "badcal"])
+@pytest.mark.parametrize("scenario", ["fpscr", "badcal", "norec", "badcrc"])
 def test_board_main_keeps_outputs_off_on_an_init_failure_and_still_feeds_the_watchdog(board_sim, scenario):
-    o = run_sim(board_sim, scenario)  # fpscr: psf_hal_init fails; badcal: psf_hand_init refuses a NaN slope
+    # fpscr: psf_hal_init fails; badcal: psf_hand_init refuses a NaN slope; norec / badcrc: the calibration
+    # sector is erased / its record corrupt (board_sensors_init, board/calrec.c)
+    o = run_sim(board_sim, scenario)
     assert o["first_drive"] == -1 and o["drive"] == []  # even with the host's START frame at tick 10
     assert o["status"] and all(f & INIT_FAULT for _t, f in o["status"])
     assert o["done"] == o["ticks"] and o["wdog"] == 0  # deliberately fed: no reset loop (board/main.c)

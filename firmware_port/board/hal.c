@@ -23,6 +23,8 @@ static bool g_live;
 int psf_hal_init(void)
 {
     uint32_t i;
+    int clocks;
+    int sensors;
     board_pwm_init(); /* first: every output driven off before anything else can fail */
     psf_frame_parser_init(&g_parser);
     psf_link_init(&g_link);
@@ -36,7 +38,17 @@ int psf_hal_init(void)
     g_init_fault = false;
     g_live = false;
     board_link_init();
-    board_tick_start();
+    clocks = board_clocks_init();
+    /* after the clocks (its waits count core cycles), before the tick (the first tick takes its round);
+     * not attempted on wrong clocks */
+    sensors = clocks == 0 ? board_sensors_init() : 1;
+    board_tick_start(); /* also on a failure: the init-fault loop ticks to report INIT_FAULT to the host */
+    if (clocks != 0) {
+        return 2;
+    }
+    if (sensors != 0) {
+        return 3; /* no or a corrupt calibration record, or an ADS1015 that does not answer */
+    }
     return board_fpscr_at_reset() ? 0 : 1;
 }
 

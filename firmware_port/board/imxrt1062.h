@@ -153,4 +153,84 @@
 #define RTWDOG_CS_CMD32EN (1u << 13)
 #define RTWDOG_LPO_HZ 32768u
 
+/* ---- Clocks (RM 14.7 CCM, 14.8 CCM_ANALOG; DCDC ch. 19): board/clocks.c ---- */
+#define CCM_CACRR REG32(CCM_BASE + 0x10u)  /* ARM_PODF 2:0 */
+#define CCM_CBCDR REG32(CCM_BASE + 0x14u)  /* PERIPH_CLK2_PODF 29:27, PERIPH_CLK_SEL 25, AHB_PODF 12:10, IPG_PODF 9:8 */
+#define CCM_CBCMR REG32(CCM_BASE + 0x18u)  /* PRE_PERIPH_CLK_SEL 19:18, PERIPH_CLK2_SEL 13:12 */
+#define CCM_CSCDR2 REG32(CCM_BASE + 0x38u) /* LPI2C_CLK_PODF 24:19, LPI2C_CLK_SEL 18 */
+#define CCM_CDHIPR REG32(CCM_BASE + 0x48u) /* divider / mux handshake busy bits */
+#define CCM_CCGR1 REG32(CCM_BASE + 0x6Cu)
+#define CCM_CCGR2 REG32(CCM_BASE + 0x70u)
+#define CCM_CBCDR_PERIPH_CLK2_PODF_MASK (7u << 27)
+#define CCM_CBCDR_PERIPH_CLK_SEL (1u << 25)
+#define CCM_CBCDR_AHB_PODF_MASK (7u << 10)
+#define CCM_CBCDR_AHB_PODF(n) (((uint32_t)(n) & 7u) << 10)
+#define CCM_CBCDR_IPG_PODF_MASK (3u << 8)
+#define CCM_CBCDR_IPG_PODF(n) (((uint32_t)(n) & 3u) << 8)
+#define CCM_CBCMR_PRE_PERIPH_CLK_SEL_MASK (3u << 18)
+#define CCM_CBCMR_PRE_PERIPH_CLK_SEL_PLL1 (3u << 18) /* divided PLL1: PLL1 / (ARM_PODF + 1) */
+#define CCM_CBCMR_PERIPH_CLK2_SEL_MASK (3u << 12)
+#define CCM_CBCMR_PERIPH_CLK2_SEL_OSC (1u << 12)
+#define CCM_CDHIPR_AHB_PODF_BUSY (1u << 1)
+#define CCM_CDHIPR_PERIPH2_CLK_SEL_BUSY (1u << 3)
+#define CCM_CDHIPR_PERIPH_CLK_SEL_BUSY (1u << 5)
+#define CCM_CDHIPR_ARM_PODF_BUSY (1u << 16)
+#define CCM_CSCDR2_LPI2C_CLK_SEL_OSC (1u << 18) /* LPI2C root from the 24 MHz oscillator */
+#define CCM_CSCDR2_LPI2C_CLK_PODF_MASK (0x3Fu << 19)
+#define CCM_CCGR1_GPIO1 (3u << 26)
+#define CCM_CCGR2_LPI2C1 (3u << 6)
+#define CCM_CCGR2_LPI2C3 (3u << 10)
+#define CCM_ANALOG_PLL_ARM REG32(0x400D8000u)
+#define CCM_ANALOG_PLL_ARM_LOCK (1u << 31)
+#define CCM_ANALOG_PLL_ARM_BYPASS (1u << 16)
+#define CCM_ANALOG_PLL_ARM_ENABLE (1u << 13)
+#define CCM_ANALOG_PLL_ARM_POWERDOWN (1u << 12)
+#define CCM_ANALOG_PLL_ARM_DIV_SELECT(n) ((uint32_t)(n) & 0x7Fu)
+#define DCDC_REG0 REG32(0x40080000u)
+#define DCDC_REG3 REG32(0x4008000Cu)
+#define DCDC_REG0_STS_DC_OK (1u << 31)
+#define DCDC_REG3_TRG_MASK 0x1Fu /* core voltage 0.8 V + 25 mV * TRG */
+#define OSC_HZ 24000000u
+#define LPI2C_ROOT_HZ OSC_HZ
+
+/* ---- Cortex-M7 cycle counter (ARMv7-M C1.8 DWT): the sensors' scheduler clock ---- */
+#define ARM_DEMCR REG32(0xE000EDFCu)
+#define ARM_DEMCR_TRCENA (1u << 24)
+#define ARM_DWT_CTRL REG32(0xE0001000u)
+#define ARM_DWT_CTRL_CYCCNTENA 1u
+#define ARM_DWT_CYCCNT REG32(0xE0001004u)
+#define ARM_DWT_LAR REG32(0xE0001FB0u)
+#define ARM_DWT_LAR_KEY 0xC5ACCE55u
+
+/* ---- LPI2C1 and LPI2C3 (RM 47; registers in board/lpi2c.h) and their pads ---- */
+#define LPI2C1_BASE 0x403F0000u
+#define LPI2C3_BASE 0x403F8000u
+#define IRQ_GPIO1_16_31 81u
+/* GPIO_AD_B1_nn: mux at IOMUXC + 0x0FC + 4 nn, pad control at IOMUXC + 0x2EC + 4 nn */
+#define MUX_AD_B1(nn) IOMUXC_MUX(0x0FCu + 4u * (uint32_t)(nn))
+#define PAD_AD_B1(nn) REG32(IOMUXC_BASE + 0x2ECu + 4u * (uint32_t)(nn))
+#define IOMUXC_MUX_SION 0x10u /* input path on even when the pad is an output (I2C reads its own SDA/SCL) */
+#define IOMUXC_LPI2C1_SCL_SELECT_INPUT REG32(IOMUXC_BASE + 0x4CCu)
+#define IOMUXC_LPI2C1_SDA_SELECT_INPUT REG32(IOMUXC_BASE + 0x4D0u)
+#define IOMUXC_LPI2C3_SCL_SELECT_INPUT REG32(IOMUXC_BASE + 0x4DCu)
+#define IOMUXC_LPI2C3_SDA_SELECT_INPUT REG32(IOMUXC_BASE + 0x4E0u)
+/* pad control fields (RM 11.6 SW_PAD_CTL_PAD_*) */
+#define PAD_HYS (1u << 16)
+#define PAD_PUS(n) (((uint32_t)(n) & 3u) << 14) /* 2: 100 k pull-up, 3: 22 k pull-up */
+#define PAD_PUE (1u << 13)
+#define PAD_PKE (1u << 12)
+#define PAD_ODE (1u << 11)
+#define PAD_SPEED(n) (((uint32_t)(n) & 3u) << 6)
+#define PAD_DSE(n) (((uint32_t)(n) & 7u) << 3)
+#define PAD_SRE 1u
+
+/* ---- GPIO1 (RM 12.5): the encoder lines ---- */
+#define GPIO1_BASE 0x401B8000u
+#define GPIO1_GDIR REG32(GPIO1_BASE + 0x04u)
+#define GPIO1_PSR REG32(GPIO1_BASE + 0x08u)
+#define GPIO1_IMR REG32(GPIO1_BASE + 0x14u)
+#define GPIO1_ISR REG32(GPIO1_BASE + 0x18u)      /* w1c */
+#define GPIO1_EDGE_SEL REG32(GPIO1_BASE + 0x1Cu) /* 1: interrupt on both edges (overrides ICR) */
+#define IOMUXC_GPR_GPR26 REG32(IOMUXC_GPR_BASE + 0x68u) /* 0: GPIO1 pads on the standard GPIO1, not GPIO6 */
+
 #endif

@@ -13,6 +13,8 @@
  *   silent   no frame at all; 300 ticks
  *   fpscr    as link, but the FPU is not at its reset mode (psf_hal_init fails)
  *   badcal   as link, but channel 2's calibration slope is NaN (psf_hand_init refuses the config)
+ *   norec    as link, but the calibration sector is erased (board_sensors_init fails: no record)
+ *   badcrc   as link, but one bit of the record changed after its CRC was written (init fails)
  *   overrun  as link, but the work of tick 200 overruns: tick 201 is skipped
  * Output on stdout: "D tick channel duty" whenever a channel's applied output changes, "E tick source
  * event" per EVENT frame, "S tick flags" per STATUS frame (each checked for its length and CRC), then one
@@ -23,6 +25,7 @@
 #include <string.h>
 
 #include "board.h"
+#include "calrec.h"
 #include "psf_frame.h"
 
 #define N_CH 6u
@@ -115,12 +118,17 @@ uint32_t board_tick_overruns(void)
     return g_overruns;
 }
 
-void board_tick_start(void)
+static void read_scenario(void)
 {
     const char *s = getenv("PSF_SIM_SCENARIO");
     if (s != NULL && strlen(s) < sizeof g_scenario) {
         strcpy(g_scenario, s);
     }
+}
+
+void board_tick_start(void)
+{
+    read_scenario();
     g_end = strcmp(g_scenario, "silent") == 0 ? 300u : 600u;
 }
 
@@ -172,15 +180,82 @@ int32_t board_encoder_read(uint32_t channel)
     return channel < N_CH ? g_counts[channel] : 0;
 }
 
+static calrec_t g_cal;
+
+static void put_u32(uint8_t *p, uint32_t v)
+{
+    p[0] = (uint8_t)(v & 0xFFu);
+    p[1] = (uint8_t)((v >> 8) & 0xFFu);
+    p[2] = (uint8_t)((v >> 16) & 0xFFu);
+    p[3] = (uint8_t)(v >> 24);
+}
+
+static void put_f32(uint8_t *p, float f)
+{
+    uint32_t u;
+    memcpy(&u, &f, sizeof u);
+    put_u32(p, u);
+}
+
+/* the flash sector as the board would hold it: the nominal record (norec: erased; badcrc: one bit of a
+ * slope flipped after the CRC was computed), read through board/calrec.c as board/sensors.c does */
+int board_sensors_init(void)
+{
+    uint8_t sector[CALREC_BYTES];
+    uint32_t i;
+    read_scenario(); /* psf_hal_init calls this before board_tick_start */
+    put_u32(sector, CALREC_MAGIC);
+    sector[4] = (uint8_t)CALREC_VERSION;
+    sector[5] = 0u;
+    sector[6] = (uint8_t)CALREC_BYTES;
+    sector[7] = 0u;
+    for (i = 0u; i < CALREC_CHANNELS; ++i) {
+        put_f32(&sector[8u + 4u * i], 0.066f);
+        put_f32(&sector[28u + 4u * i], -1.0f);
+    }
+    put_f32(&sector[48], 4.5e-6f);
+    put_u32(&sector[52], calrec_crc32(sector, CALREC_BYTES - 4u));
+    if (strcmp(g_scenario, "norec") == 0) {
+        memset(sector, 0xFF, sizeof sector);
+    } else if (strcmp(g_scenario, "badcrc") == 0) {
+        sector[9] ^= 0x01u;
+    }
+    return calrec_parse(sector, &g_cal) == CALREC_OK ? 0 : 1;
+}
+
+void board_sensors_sample(void)
+{
+}
+
+void board_sensors_poll(void)
+{
+}
+
+uint32_t board_encoder_errors(uint32_t channel)
+{
+    (void)channel;
+    return 0u;
+}
+
+void board_gpio1_hi_isr(void)
+{
+}
+
+int board_clocks_init(void)
+{
+    return 0;
+}
+
 void board_calibration(uint32_t channel, float *slope, float *intercept)
 {
-    *slope = strcmp(g_scenario, "badcal") == 0 && channel == 2u ? nanf("") : 0.066f;
-    *intercept = -1.0f;
+    const uint32_t c = channel < CALREC_CHANNELS ? channel : 0u;
+    *slope = strcmp(g_scenario, "badcal") == 0 && channel == 2u ? nanf("") : g_cal.slope[c];
+    *intercept = g_cal.intercept[c];
 }
 
 float board_metres_per_count(void)
 {
-    return 4.5e-6f;
+    return g_cal.metres_per_count;
 }
 
 void board_link_init(void)

@@ -68,9 +68,11 @@ __attribute__((section(".vectors"), used)) const psf_vector_table_t psf_vectors 
         /* IRQ 0..24 */
         FAULT16, FAULT4, FAULT4, fault_handler,
         board_lpuart6_isr, /* IRQ 25: the host link */
-        /* IRQ 26..159 (134 entries) */
-        FAULT16, FAULT16, FAULT16, FAULT16, FAULT16, FAULT16, FAULT16, FAULT16, FAULT4, fault_handler,
-        fault_handler,
+        /* IRQ 26..80 (55 entries) */
+        FAULT16, FAULT16, FAULT16, FAULT4, fault_handler, fault_handler, fault_handler,
+        board_gpio1_hi_isr, /* IRQ 81: GPIO1 16..31, the encoder lines */
+        /* IRQ 82..159 (78 entries) */
+        FAULT16, FAULT16, FAULT16, FAULT16, FAULT4, FAULT4, FAULT4, fault_handler, fault_handler,
     }};
 
 void psf_board_start(void)

@@ -9,6 +9,10 @@
  * therefore never silently stretched: the core reports FAULT_TICK_GAP and stops the motor (psf_fw.h),
  * and the host reads the count in the STATUS frame.
  *
+ * Waiting: the loop polls the sensors' I2C scheduler (board/sensors.c) until the next tick, and latches
+ * the ADC codes as the tick is taken, so a tick's codes are those of the round started at the previous
+ * tick (hand_urdf.channels: "the control law of tick t+1 runs on conversions started at tick t").
+ *
  * Watchdog: RTWDOG (WDOG3, RM rev. 3 ch. 58) on the 32.768 kHz LPO clock, timeout 328 counts = 10.0 ms,
  * fed only in board_tick_done: a loop that stops completing ticks for 10 ms (ten periods; a single
  * overrun does not trip it) resets the chip, and a reset leaves every PWM pin at its reset state (pads
@@ -64,11 +68,14 @@ uint32_t board_tick_wait(void)
         if (t != g_last && !(g_skip_valid && t == g_skip)) {
             break;
         }
-        __asm__ volatile("wfi");
+        /* the idle time drives the ADCs' I2C rounds (their conversion waits have no interrupt), so the
+         * loop polls instead of sleeping in WFI */
+        board_sensors_poll();
     }
     g_skip_valid = false;
     g_last = t;
     g_busy = true;
+    board_sensors_sample(); /* this tick's codes: the round that ran during the last tick */
     return t;
 }
 
