@@ -39,9 +39,11 @@
  * Rate: the motor's top speed is 28.9 mm/s of tendon at 4.55 um per count (MotorParams: 380:1, 12 CPR,
  * 3.3 mm spool), 6356 counts/s, i.e. >= 157 us between edges in an ideal quadrature; the CMC's 1.2 rad/s
  * at 603:1 and 12 CPR is 1382 counts/s. All six at full speed are 33.2 k interrupts/s. An edge is missed
- * only when a line changes twice between two interrupt entries; the handler runs in well under 1 us at
- * 600 MHz, two orders of magnitude below the 157 us, and a miss shows as an illegal transition
- * (board_encoder_errors), never as a wrong direction.
+ * only when a line changes twice between two interrupt entries; the handler is 33 instructions plus six
+ * calls of quad_sample's 25 (arm-none-eabi-objdump of the image), about 0.3 us at 600 MHz from cache, so
+ * the decoder follows edges up to ~1 us apart: >100 times the 157 us of the top speed, at ~1 % of the
+ * CPU with all six at full speed. A miss shows as an illegal transition (board_encoder_errors), never as
+ * a wrong direction.
  *
  * Calibration: the record of board/calrec.h in its own flash sector (section .calib of teensy41.ld, not
  * in the image: flashing the firmware does not overwrite a board's calibration; board/calrec.py writes
@@ -90,6 +92,7 @@ static int32_t g_code[ADS_MAX_CHANNELS];
 static quad_t g_quad[N_ENC];
 static calrec_t g_cal;
 static bool g_ready; /* the buses are set up: polling them is safe */
+static uint32_t g_enc_mask; /* the encoder lines' GPIO1 bits */
 
 static uint32_t reg_rd(void *ctx, uint32_t off)
 {
@@ -144,6 +147,7 @@ static void encoder_pins(void)
     for (i = 0u; i < N_ENC; ++i) {
         quad_init(&g_quad[i], psr & (1u << ENC_A[i]), psr & (1u << ENC_B[i]));
     }
+    g_enc_mask = mask;
     GPIO1_EDGE_SEL |= mask;
     GPIO1_ISR = mask;
     GPIO1_IMR |= mask;
@@ -155,7 +159,7 @@ void board_gpio1_hi_isr(void)
 {
     uint32_t i;
     uint32_t psr;
-    GPIO1_ISR = GPIO1_ISR; /* acknowledge first: an edge after the read below interrupts again */
+    GPIO1_ISR = GPIO1_ISR & g_enc_mask; /* acknowledge first: an edge after the read below interrupts again */
     psr = GPIO1_PSR;
     for (i = 0u; i < N_ENC; ++i) {
         (void)quad_sample(&g_quad[i], psr & (1u << ENC_A[i]), psr & (1u << ENC_B[i]));
