@@ -383,14 +383,15 @@ class Bus:
                 for m, c in zip(mux, ch):
                     self.ads[a].inputs[m] = value(c)
 
-    def run_tick(self) -> Tuple[Dict[int, int], Optional[int]]:
+    def run_tick(self, busy_us: int = 0) -> Tuple[Dict[int, int], Optional[int]]:
         """Steps to the next tick start; returns the codes handed out there and when the round finished
-        (us after its start, None if it did not)."""
+        (us after its start, None if it did not). busy_us: the tick's own work, during which the idle loop
+        does not poll (the hardware still empties the FIFO it was given at the tick start)."""
         t0, self.round_end = self.t, None
         while self.t < t0 + 1000:
             self.t += 10
             self.model.advance(self.t)
-            if self.t < t0 + 1000:
+            if busy_us <= self.t - t0 < 1000:
                 self.lib.ads_bus_step(self.buf, ctypes.c_uint32(self.t))
                 if self.round_end is None and self.lib.ads_bus_round_done(self.buf):
                     self.round_end = self.t - t0
@@ -442,6 +443,16 @@ def test_the_channel_tables_multiplexed_adcs_do_not_fit_a_tick_and_fail_not_stal
         assert {c for c in range(5) if codes[c] != FAIL} == set(done)
         assert all(codes[c] == 100 * k + 10 * c + 7 for c in done)  # what completed is this round's
     assert lib.shim_n_late(bus.buf) == 4
+
+
+def test_the_round_still_fits_when_the_ticks_work_holds_off_the_poll_for_100_us(lib):
+    """The idle loop polls the scheduler only after the tick's work (the core's goal: <= 5000 instructions
+    per tick for the hand, ~10 us at 600 MHz); even 100 us of it leaves the round inside the tick."""
+    bus = Bus(lib, 400e3, BOARD_BUS1)
+    for k in range(3):
+        bus.set_inputs(lambda c, k=k: 100 * k + 10 * c + 7)
+        codes, end = bus.run_tick(busy_us=100)
+        assert codes == {c: 100 * k + 10 * c + 7 for c in (0, 1, 2)} and end is not None and end <= 900
 
 
 def test_an_absent_adc_fails_its_channel_only_and_the_bus_carries_on(lib):
