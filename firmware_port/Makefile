@@ -45,6 +45,27 @@ asan: $(BUILD)/asan/psf_trace
 $(BUILD)/asan/psf_trace: $(CORE) host/psf_trace_main.c include/psf_fw.h include/psf_tables.h | $(BUILD)/asan
 	$(CC) $(ASAN_CFLAGS) -o $@ $(CORE) host/psf_trace_main.c
 
+# ---- libFuzzer harnesses (fuzz/, issue 12 item 4): the core under clang's fuzzer, ASan and UBSan; any UB or a
+# broken invariant aborts. `make fuzz` builds them; `make fuzz-full` is the long run (FUZZ_RUNS inputs each,
+# fixed seed; each harness prints its inputs and ticks at exit); the test suite runs a short fixed-seed one.
+FUZZ_CC ?= clang
+FUZZ_CFLAGS := -std=c99 -g -O1 $(FP) -Iinclude -fsanitize=fuzzer,address,undefined,float-divide-by-zero \
+               -fno-sanitize-recover=all -fno-omit-frame-pointer
+FUZZ_RUNS ?= 300000
+# inputs up to 8 KiB (~2000 finger ticks) from the start (-len_control=0); fuzz/seeds/ holds one plain grasp
+# per threshold preset, so that mutations start from runs that reach contact, loading and holding
+FUZZ_ARGS ?= -seed=1 -max_len=8192 -len_control=0 -rss_limit_mb=1024
+.PHONY: fuzz fuzz-full
+fuzz: $(BUILD)/fuzz/fuzz_finger $(BUILD)/fuzz/fuzz_hand
+$(BUILD)/fuzz:
+	mkdir -p $@
+$(BUILD)/fuzz/%: fuzz/%.c fuzz/fuzz_common.h $(CORE) include/psf_fw.h include/psf_tables.h | $(BUILD)/fuzz
+	$(FUZZ_CC) $(FUZZ_CFLAGS) -o $@ fuzz/$*.c $(CORE)
+fuzz-full: fuzz
+	mkdir -p $(BUILD)/fuzz/corpus_finger $(BUILD)/fuzz/corpus_hand
+	$(BUILD)/fuzz/fuzz_finger $(FUZZ_ARGS) -runs=$(FUZZ_RUNS) -print_final_stats=1 $(BUILD)/fuzz/corpus_finger fuzz/seeds/finger
+	$(BUILD)/fuzz/fuzz_hand $(FUZZ_ARGS) -runs=$(FUZZ_RUNS) -print_final_stats=1 $(BUILD)/fuzz/corpus_hand fuzz/seeds/hand
+
 target: | $(BUILD)/target
 	@set -e; objs=""; for s in $(CORE) board/main.c; do \
 	    o=$(BUILD)/target/$$(basename $$s .c).o; \

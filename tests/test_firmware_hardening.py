@@ -4,7 +4,11 @@ gate on the core's objects, and the libFuzzer harness, in the C core and its Pyt
 from __future__ import annotations
 
 import functools
+import re
+import shutil
+import subprocess
 from pathlib import Path
+from typing import List, Tuple
 
 import numpy as np
 import pytest
@@ -320,3 +324,117 @@ def test_every_psf_cfg_rule_is_exercised_and_the_adc_range_is_the_sensors():
     assert {n[len("PSF_CFG_"):] for n in CFG_NAMES.values()} == covered
     assert len(CFG_NAMES) == len(set(CFG_NAMES)) and lib.PSF_CFG_OK == 0  # distinct codes, 0 only for OK
     assert lib.PSF_ADC_MAX_CODE == ADC_MAX_CODE == DEFAULT_HAND.sensor.adc_max_code
+
+
+# ----------------------------------------------------------------------------- libc-free gate (nm -u)
+ARM_GCC, ARM_NM, ARM_LD = "arm-none-eabi-gcc", "arm-none-eabi-nm", "arm-none-eabi-ld"
+CORE_SRC = [FW / "src" / f"{n}.c" for n in ("psf_finger", "psf_hand", "psf_tables")]
+M7 = ["-mcpu=cortex-m7", "-mthumb", "-mfpu=fpv5-d16", "-mfloat-abi=hard"]
+CLANG_M7 = ["--target=thumbv7em-none-eabihf"] + M7
+NEEDS_TOOLS = pytest.mark.skipif(any(shutil.which(t) is None for t in (ARM_GCC, ARM_NM, ARM_LD, "clang")),
+                                 reason="needs gcc-arm-none-eabi and clang (scripts/test.sh installs them)")
+
+
+def _make_var(name: str) -> List[str]:
+    """A variable of firmware_port/Makefile, expanded one level ($(WARN), $(FP))."""
+    text = (FW / "Makefile").read_text()
+    raw = re.search(rf"^{name} :=((?:.*\\\n)*.*)$", text, re.M).group(1).replace("\\\n", " ").split()
+    out: List[str] = []
+    for w in raw:
+        m = re.fullmatch(r"\$\((\w+)\)", w)
+        out += _make_var(m.group(1)) if m else [w]
+    return out
+
+
+def core_undefined(cc: List[str], flags: List[str], work: Path, srcs=CORE_SRC) -> List[str]:
+    """The gate: compile the sources, link them into one relocatable object (ld -r, as `make target` does) and
+    list its undefined symbols (nm -u): a freestanding core must have none."""
+    work.mkdir(parents=True, exist_ok=True)
+    subprocess.run([*cc, *flags, "-I", str(FW / "include"), "-c", *map(str, srcs)], cwd=work, check=True,
+                   capture_output=True, text=True, timeout=120)
+    objs = [str(work / (Path(s).stem + ".o")) for s in srcs]
+    subprocess.run([ARM_LD, "-r", "-o", str(work / "core.o"), *objs], check=True, capture_output=True, timeout=60)
+    r = subprocess.run([ARM_NM, "-u", str(work / "core.o")], check=True, capture_output=True, text=True, timeout=60)
+    return [line.split()[-1] for line in r.stdout.splitlines() if line.strip()]
+
+
+def _build_flags(compiler: str, opt: str, kind: str) -> Tuple[List[str], List[str]]:
+    """(compiler argv, flags): 'makefile': the target build's own flags (ARM_CFLAGS at this -O; clang: the same
+    warnings, -ffreestanding and FP flags); 'bare': no -ffreestanding, -fno-math-errno, -fno-builtin or
+    -fno-tree-loop-distribute-patterns: the code alone must keep the core libc-free."""
+    if kind == "makefile":
+        flags = [f for f in _make_var("ARM_CFLAGS") if not f.startswith("-O") and f != "-fstack-usage"]
+        if compiler == "clang":
+            flags = [f for f in flags if f not in M7 and f != "-fno-tree-loop-distribute-patterns"]
+    else:
+        flags = ["-std=c99"] + ([] if compiler == "clang" else M7)
+    return ([ARM_GCC] if compiler == "gcc" else ["clang"] + CLANG_M7), flags + [opt]
+
+
+@NEEDS_TOOLS
+@pytest.mark.parametrize("kind", ["makefile", "bare"])
+@pytest.mark.parametrize("compiler", ["gcc", "clang"])
+def test_the_core_needs_no_symbol_from_outside_at_every_optimisation_level(compiler, kind, tmp_path):
+    """Cortex-M7 objects of arm-none-eabi-gcc and clang at -O0, -O2 and -Os, with the Makefile's flags and
+    without any of the flags that used to be needed (-fno-math-errno: sqrtf; -ffreestanding /
+    -fno-tree-loop-distribute-patterns: memset, __aeabi_memclr, memcpy): no undefined symbol."""
+    for opt in ("-O0", "-O2", "-Os"):
+        cc, flags = _build_flags(compiler, opt, kind)
+        assert core_undefined(cc, flags, tmp_path / opt) == [], (compiler, kind, opt)
+
+
+@NEEDS_TOOLS
+def test_the_gate_catches_a_libc_call_a_struct_copy_and_a_libm_square_root(tmp_path):
+    """The gate is not vacuous: the patterns the core avoids, in a probe object, are reported."""
+    probe = tmp_path / "probe.c"
+    probe.write_text("#include <stddef.h>\nvoid *memset(void *, int, size_t);\nfloat sqrtf(float);\n"
+                     "struct big { float a[64]; };\n"
+                     "void clear(char *p, size_t n) { memset(p, 0, n); }\n"
+                     "void copy(struct big *d, const struct big *s) { *d = *s; }\n"
+                     "float root(float x) { return sqrtf(x); }\n"
+                     "void zero(float *a) { int i; for (i = 0; i < 256; ++i) a[i] = 0.0f; }\n")
+    found = set(core_undefined([ARM_GCC], M7 + ["-std=c99", "-O2"], tmp_path / "gcc", [probe]))
+    assert {"memset", "memcpy", "sqrtf"} <= found, found
+    found = set(core_undefined(["clang"] + CLANG_M7, ["-std=c99", "-O2"], tmp_path / "clang", [probe]))
+    assert "sqrtf" in found and any(s.startswith(("memset", "__aeabi_mem")) for s in found), found
+    assert any(s.startswith(("memcpy", "__aeabi_memcpy")) for s in found), found
+
+
+# ----------------------------------------------------------------------------- libFuzzer harnesses
+SHORT_RUNS = {"fuzz_finger": 1500, "fuzz_hand": 300}
+
+
+@pytest.fixture(scope="module")
+def fuzzers(tmp_path_factory):
+    if shutil.which("clang") is None:
+        pytest.skip("clang (with libFuzzer) is missing: scripts/test.sh installs it")
+    build = tmp_path_factory.mktemp("fuzz")
+    r = subprocess.run(["make", "-s", "-C", str(FW), "fuzz", f"BUILD={build}"], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return build / "fuzz"
+
+
+@pytest.mark.parametrize("name", sorted(SHORT_RUNS))
+def test_a_short_fixed_seed_fuzz_run_is_clean_and_reaches_the_deep_states(fuzzers, name, tmp_path):
+    """The short run of the suite (the full one: make -C firmware_port fuzz-full): ASan, UBSan and the
+    invariants of fuzz_common.h hold on every tick; the closed loop reaches contact, loading and holding
+    (finger), and every phase up to HOLDING (hand), so the fuzzing is not stuck at the input checks."""
+    corpus = tmp_path / "corpus"
+    corpus.mkdir()
+    kind = name.split("_")[1]
+    r = subprocess.run([str(fuzzers / name), "-seed=1", f"-runs={SHORT_RUNS[name]}", "-max_len=8192",
+                        "-len_control=0", "-rss_limit_mb=1024", str(corpus), str(FW / "fuzz" / "seeds" / kind)],
+                       capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-4000:]
+    m = re.search(rf"{name}: (\d+) inputs, (\d+) ticks, \d+ configs refused; ticks per \w+:((?: \d+)+)", r.stderr)
+    assert m, r.stderr[-2000:]
+    inputs, ticks, per = int(m.group(1)), int(m.group(2)), [int(v) for v in m.group(3).split()]
+    assert inputs >= SHORT_RUNS[name] and ticks >= 10 * inputs
+    if kind == "finger":
+        deep = (State.FREE_FLEXION, State.CONTACT_CHECK, State.DISTAL_SEARCH, State.LOADING, State.HOLD,
+                State.HALTED_SOFT, State.PAUSED, State.FAULT)
+    else:
+        from policies.coordinator import Phase
+        deep = (Phase.OPPOSE, Phase.CLOSE, Phase.LOAD, Phase.READY, Phase.HOLDING)
+    assert all(per[int(s)] > 0 for s in deep), per

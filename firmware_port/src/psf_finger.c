@@ -75,6 +75,25 @@ float psf_pip_inverse(const psf_tables_t *tab, float length)
     return acc;
 }
 
+/* The correctly rounded IEEE square root (what numpy's float32 sqrt gives) as the FPU's instruction:
+ * __builtin_sqrtf alone becomes a call to libm's sqrtf for a NaN result unless -fno-math-errno is given
+ * (errno for a negative argument), so on the targets we build for the instruction is written out and the
+ * core needs no libm whatever the flags. Elsewhere the builtin stays (the Makefile passes -fno-math-errno). */
+static float sqrt_f32(float x)
+{
+    float r;
+#if defined(__ARM_FP) && (__ARM_FP & 4) && !defined(__aarch64__)
+    __asm__("vsqrt.f32 %0, %1" : "=t"(r) : "t"(x)); /* Cortex-M4F/M7: VSQRT.F32 */
+#elif defined(__x86_64__) || (defined(__i386__) && defined(__SSE__))
+    __asm__("sqrtss %1, %0" : "=x"(r) : "x"(x)); /* host builds: SSE SQRTSS */
+#elif defined(__aarch64__)
+    __asm__("fsqrt %s0, %s1" : "=w"(r) : "w"(x));
+#else
+    r = __builtin_sqrtf(x);
+#endif
+    return r;
+}
+
 static void fresh_estimates(psf_est_t *e)
 {
     e->x_pc = F_NAN;
@@ -96,30 +115,41 @@ static void fresh_estimates(psf_est_t *e)
 void psf_finger_reset(psf_finger_t *f)
 {
     int32_t i;
-    f->state = PSF_IDLE;
-    f->resume_state = PSF_IDLE;
+    /* the scalar fields through a volatile pointer: clang merges a run of adjacent zero stores into an
+     * __aeabi_memclr/memset call (-Os), which the freestanding core must not need (the nm -u gate) */
+    volatile psf_finger_t *const v = f;
+    v->state = PSF_IDLE;
+    v->resume_state = PSF_IDLE;
     fresh_estimates(&f->est);
-    f->n = 0;
-    f->head = -1;
-    f->have_last = false;
-    f->last_tick = 0u;
-    f->last_counts = 0;
-    f->phase_tick = 0u;
-    f->crossing_tick = 0u;
-    f->contact_tick = 0u;
-    f->x_lock0 = 0.0f;
-    f->preload_target = 2.5f;
-    f->dist_count = 0;
-    f->dist_sign = 0;
-    f->rigid_seen = false;
-    f->t = 0.0f;
-    f->x = 0.0f;
-    for (i = 0; i < PSF_RING; ++i) {
-        f->buf_t[i] = 0.0f;
-        f->buf_x[i] = 0.0f;
-    }
-    for (i = 0; i < PSF_RING_R; ++i) {
-        f->buf_r[i] = 0.0f;
+    v->n = 0;
+    v->head = -1;
+    v->have_last = false;
+    v->last_tick = 0u;
+    v->last_counts = 0;
+    v->phase_tick = 0u;
+    v->crossing_tick = 0u;
+    v->contact_tick = 0u;
+    v->x_lock0 = 0.0f;
+    v->preload_target = 2.5f;
+    v->dist_count = 0;
+    v->dist_sign = 0;
+    v->rigid_seen = false;
+    v->t = 0.0f;
+    v->x = 0.0f;
+    /* through volatile pointers: compilers turn a plain zeroing loop into a memset (gcc) or __aeabi_memclr
+     * (clang) call, which the freestanding core must not need whatever the flags (the nm -u gate in
+     * tests/test_firmware_hardening.py); a reset is rare (init, STOP), so the stores' cost does not matter */
+    {
+        volatile float *const bt = f->buf_t;
+        volatile float *const bx = f->buf_x;
+        volatile float *const br = f->buf_r;
+        for (i = 0; i < PSF_RING; ++i) {
+            bt[i] = 0.0f;
+            bx[i] = 0.0f;
+        }
+        for (i = 0; i < PSF_RING_R; ++i) {
+            br[i] = 0.0f;
+        }
     }
 }
 
@@ -357,7 +387,7 @@ static float free_flexion(psf_finger_t *f, float t, float x, uint32_t tick, psf_
     push(f, t, x, r);
     if (x >= th->blank_excursion && f->n >= th->window) {
         const float m2 = rmse2(f);
-        f->est.rmse = __builtin_sqrtf(m2);
+        f->est.rmse = sqrt_f32(m2);
         if (m2 > f->r_prox2) {
             uint32_t mid;
             f->crossing_tick = tick;
@@ -410,7 +440,7 @@ static float distal_search(psf_finger_t *f, float t, float x, uint32_t tick, psf
     push(f, t, x, r);
     if (f->n >= th->window) {
         const float m2 = rmse2(f);
-        f->est.rmse = __builtin_sqrtf(m2);
+        f->est.rmse = sqrt_f32(m2);
         if (m2 > f->r_dist2) {
             const uint32_t mid = ago(f, th->window / 2);
             float d_pip;

@@ -6,18 +6,71 @@
 
 static const psf_grasp_config_t GRASP_DEFAULTS = PSF_GRASP_CONFIG_DEFAULTS;
 
+/* Struct copies field by field and zeroing loops through volatile pointers: compilers make memcpy/memset
+ * calls of whole-struct assignments (clang at -O0) and of zeroing loops (gcc -Os, clang -O2: memset,
+ * __aeabi_memclr), which the freestanding core must not need whatever the flags (the nm -u gate). */
+static void copy_grasp_config(psf_grasp_config_t *d, const psf_grasp_config_t *s)
+{
+    int32_t k;
+    for (k = 0; k < 2; ++k) {
+        d->type[k].cmc_target = s->type[k].cmc_target;
+        d->type[k].channels = s->type[k].channels;
+        d->type[k].min_channels = s->type[k].min_channels;
+    }
+    d->cmc_open_target = s->cmc_open_target;
+    d->cmc_tolerance = s->cmc_tolerance;
+    d->cmc_dwell = s->cmc_dwell;
+    d->oppose_timeout = s->oppose_timeout;
+    d->close_timeout = s->close_timeout;
+    d->load_timeout = s->load_timeout;
+    d->release_timeout = s->release_timeout;
+    d->drop_count = s->drop_count;
+}
+
+static void copy_est(psf_est_t *d, const psf_est_t *s)
+{
+    d->x_pc = s->x_pc;
+    d->t_pc = s->t_pc;
+    d->x_dc = s->x_dc;
+    d->t_dc = s->t_dc;
+    d->q1 = s->q1;
+    d->q2 = s->q2;
+    d->k_rel = s->k_rel;
+    d->max_local_slope = s->max_local_slope;
+    d->grasp = s->grasp;
+    d->rigid = s->rigid;
+    d->hold_baseline = s->hold_baseline;
+    d->rmse = s->rmse;
+    d->local_slope = s->local_slope;
+    d->global_slope = s->global_slope;
+}
+
+/* the five channels' flags to false (volatile: see above) */
+static void clear_flags(bool *flags)
+{
+    volatile bool *const v = flags;
+    int32_t i;
+    for (i = 0; i < PSF_N_FINGERS; ++i) {
+        v[i] = false;
+    }
+}
+
 static void grasp_reset(psf_grasp_t *g)
 {
+    volatile bool *const lost = g->lost;
+    volatile bool *const touched = g->touched;
+    volatile bool *const support_lost = g->support_lost;
+    volatile psf_command_t *const pending = g->pending;
     int32_t i;
     g->phase = PSF_PHASE_IDLE;
     g->type = PSF_GRASP_NONE;
     g->phase_tick = 0u;
     g->dwell = 0;
     for (i = 0; i < PSF_N_FINGERS; ++i) {
-        g->lost[i] = false;
-        g->touched[i] = false;
-        g->support_lost[i] = false;
-        g->pending[i] = PSF_CMD_NONE;
+        lost[i] = false;
+        touched[i] = false;
+        support_lost[i] = false;
+        pending[i] = PSF_CMD_NONE;
     }
 }
 
@@ -51,7 +104,7 @@ int psf_hand_init(psf_hand_t *h, const psf_hand_config_t *cfg)
     h->released = false;
     h->cmc_gain = cfg->cmc_gain;
     h->cmc_max_duty = cfg->cmc_max_duty;
-    h->grasp.cfg = GRASP_DEFAULTS;
+    copy_grasp_config(&h->grasp.cfg, &GRASP_DEFAULTS);
     grasp_reset(&h->grasp);
     return 0;
 }
@@ -135,7 +188,7 @@ void psf_hand_step(psf_hand_t *h, const psf_hand_in_t *in, psf_hand_out_t *out)
     for (i = 0; i < PSF_N_FINGERS; ++i) {
         psf_finger_step(&h->finger[i], in->code[i], in->counts[i], in->tick, in->command[i], out->pause[i],
                         &out->finger[i]);
-        out->est[i] = h->finger[i].est;
+        copy_est(&out->est[i], &h->finger[i].est);
     }
     coordinate(h, out);
     out->cmc_duty = cmc_duty(h, in);
@@ -144,7 +197,7 @@ void psf_hand_step(psf_hand_t *h, const psf_hand_in_t *in, psf_hand_out_t *out)
 /* ======================================================================== grasp layer */
 void psf_grasp_config_default(psf_grasp_config_t *g)
 {
-    *g = GRASP_DEFAULTS;
+    copy_grasp_config(g, &GRASP_DEFAULTS);
 }
 
 static int32_t popcount5(uint32_t m)
@@ -190,7 +243,7 @@ int psf_hand_set_grasp_config(psf_hand_t *h, const psf_grasp_config_t *g)
     if (rc != PSF_CFG_OK) {
         return rc;
     }
-    h->grasp.cfg = *g;
+    copy_grasp_config(&h->grasp.cfg, g);
     grasp_reset(&h->grasp);
     return 0;
 }
@@ -226,9 +279,10 @@ static void enter_phase(psf_grasp_t *g, psf_phase_t p, uint32_t tick)
 
 static void set_all(psf_command_t *cmds, psf_command_t c)
 {
+    volatile psf_command_t *const v = cmds; /* gcc -Os makes the plain loop a memset call */
     int32_t i;
     for (i = 0; i < PSF_N_FINGERS; ++i) {
-        cmds[i] = c;
+        v[i] = c;
     }
 }
 
@@ -266,7 +320,6 @@ static bool has_event(const psf_tick_out_t *o, psf_event_t e1, psf_event_t e2)
 static void host_command(psf_grasp_t *g, const psf_grasp_in_t *in, psf_command_t *cmds, psf_grasp_out_t *out)
 {
     const psf_hand_command_t c = in->command;
-    int32_t i;
     if (c == PSF_HCMD_STOP) {
         enter_phase(g, PSF_PHASE_IDLE, in->tick);
         set_all(cmds, PSF_CMD_STOP);
@@ -280,11 +333,9 @@ static void host_command(psf_grasp_t *g, const psf_grasp_in_t *in, psf_command_t
             g->type = c == PSF_HCMD_GRASP_POWER ? PSF_GRASP_POWER : PSF_GRASP_TRIPOD;
             enter_phase(g, PSF_PHASE_OPPOSE, in->tick);
             g->dwell = 0;
-            for (i = 0; i < PSF_N_FINGERS; ++i) {
-                g->lost[i] = false;
-                g->touched[i] = false;
-                g->support_lost[i] = false;
-            }
+            clear_flags(g->lost);
+            clear_flags(g->touched);
+            clear_flags(g->support_lost);
             hand_event(out, in->tick, PSF_HEV_GRASP_STARTED, (int32_t)g->type);
         } else {
             hand_event(out, in->tick, PSF_HEV_REJECTED, (int32_t)c);
@@ -292,9 +343,7 @@ static void host_command(psf_grasp_t *g, const psf_grasp_in_t *in, psf_command_t
     } else if (c == PSF_HCMD_LIFTED) {
         if (g->phase == PSF_PHASE_READY) {
             enter_phase(g, PSF_PHASE_HOLDING, in->tick);
-            for (i = 0; i < PSF_N_FINGERS; ++i) {
-                g->support_lost[i] = false;
-            }
+            clear_flags(g->support_lost);
             hand_event(out, in->tick, PSF_HEV_LIFT_CONFIRMED, -1);
         } else {
             hand_event(out, in->tick, PSF_HEV_REJECTED, (int32_t)c);
