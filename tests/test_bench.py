@@ -141,6 +141,7 @@ def test_soft_contact_rewrite_is_bit_identical_to_the_legacy_code(summary):
 def test_profile_solve(summary):
     r = summary["profile_solve"]
     assert _rate(r["finger_profile_s"]) and _rate(r["thumb_profile_s"]) and _rate(r["pip_inverse_fit_s"])
+    assert _rate(r["finger_profile_wall_s"])  # CPU time is the figure; wall time (>= it, one thread) beside it
     assert _rate(r["pip_inverse_call_us"])
     # the excursion grid is 0.05 mm (policies.finger_model): 4 mm in quick mode is 81 SLSQP steps
     assert r["finger_profile_rows"] == round(r["finger_x_max_mm"] / 0.05) + 1
