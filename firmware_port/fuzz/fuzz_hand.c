@@ -11,14 +11,18 @@
  * phase in range, lift exactly in READY/HOLDING, at most 9 hand events in a tick, hand events at this tick. */
 #include "fuzz_common.h"
 
-static unsigned long long g_inputs, g_ticks, g_refused, g_phase[PSF_PHASE_RELEASE + 1];
+#ifndef PSF_N_PHASES
+#define PSF_N_PHASES (PSF_PHASE_RELEASE + 1) /* psf_fw.h names the count once a phase follows RELEASE */
+#endif
+
+static unsigned long long g_inputs, g_ticks, g_refused, g_phase[PSF_N_PHASES];
 
 static void report(void)
 {
     int p;
     fprintf(stderr, "fuzz_hand: %llu inputs, %llu ticks, %llu configs refused; ticks per phase:", g_inputs, g_ticks,
             g_refused);
-    for (p = 0; p <= PSF_PHASE_RELEASE; ++p) {
+    for (p = 0; p < PSF_N_PHASES; ++p) {
         fprintf(stderr, " %llu", g_phase[p]);
     }
     fprintf(stderr, "\n");
@@ -125,7 +129,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         for (i = 0; i < PSF_N_FINGERS; ++i) {
             fz_check_finger(&h.finger[i], &out.hand.finger[i], tick);
         }
-        FZ_CHECK(out.phase >= PSF_PHASE_IDLE && out.phase <= PSF_PHASE_RELEASE, "phase in range");
+        FZ_CHECK(out.phase >= PSF_PHASE_IDLE && (int)out.phase < PSF_N_PHASES, "phase in range");
         FZ_CHECK(out.phase == h.grasp.phase, "reported phase is the layer's");
         FZ_CHECK(out.lift == (out.phase == PSF_PHASE_READY || out.phase == PSF_PHASE_HOLDING), "lift in READY/HOLDING");
         FZ_CHECK(fz_finite(out.hand.cmc_duty) && out.hand.cmc_duty >= -1.0f && out.hand.cmc_duty <= 1.0f,
