@@ -34,8 +34,11 @@
  *   ch 4 thumb  A pin 38 (AD_B1_12, IO28)        B pin 39 (AD_B1_13, IO29)
  *   ch 5 CMC    A pin 26 (AD_B1_14, IO30)        B pin 27 (AD_B1_15, IO31)
  * (a board assumption, as the PWM pins are). The ENC quadrature decoders are not used: they take their
- * inputs through XBAR1 from the XBAR-capable pads, and on the Teensy 4.1 those are the pins that the
- * FlexPWM outputs, the LPUART6 host link and the direction lines already use (board/pwm.c, board/link.c).
+ * inputs through XBAR1 from the XBAR-capable pads (Teensy pins 0-5, 7, 8, 30, 31, 33 in PJRC's QuadEncoder
+ * pin table), and of those this board already uses 0, 1 (LPUART6 host link, board/link.c), 2, 4, 5, 33
+ * (FlexPWM) and 7, 8 (direction lines, board/pwm.c): the three left (3, 30, 31) make one A/B pair. Rather
+ * than one channel in an ENC module and five in interrupts, all six use the one decoder the tests check,
+ * which the count rate below allows.
  * Rate: the motor's top speed is 28.9 mm/s of tendon at 4.55 um per count (MotorParams: 380:1, 12 CPR,
  * 3.3 mm spool), 6356 counts/s, i.e. >= 157 us between edges in an ideal quadrature; the CMC's 1.2 rad/s
  * at 603:1 and 12 CPR is 1382 counts/s. All six at full speed are 33.2 k interrupts/s. An edge is missed
