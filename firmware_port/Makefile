@@ -49,7 +49,7 @@ $(BUILD)/asan/psf_trace: $(CORE) host/psf_trace_main.c include/psf_fw.h include/
 # broken invariant aborts. `make fuzz` builds them; `make fuzz-full` is the long run (FUZZ_RUNS inputs each,
 # fixed seed; each harness prints its inputs and ticks at exit); the test suite runs a short fixed-seed one.
 FUZZ_CC ?= clang
-FUZZ_CFLAGS := -std=c99 -g -O1 $(FP) -Iinclude -fsanitize=fuzzer,address,undefined,float-divide-by-zero \
+FUZZ_CFLAGS := -std=c99 -gline-tables-only -O1 $(FP) -Iinclude -fsanitize=fuzzer,address,undefined,float-divide-by-zero \
                -fno-sanitize-recover=all -fno-omit-frame-pointer
 FUZZ_RUNS ?= 300000
 # inputs up to 8 KiB (~2000 finger ticks) from the start (-len_control=0); fuzz/seeds/ holds one plain grasp

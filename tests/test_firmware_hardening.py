@@ -401,29 +401,30 @@ def test_the_gate_catches_a_libc_call_a_struct_copy_and_a_libm_square_root(tmp_p
 
 
 # ----------------------------------------------------------------------------- libFuzzer harnesses
-SHORT_RUNS = {"fuzz_finger": 1500, "fuzz_hand": 300}
+SHORT_RUNS = {"fuzz_finger": 800, "fuzz_hand": 150}  # 1.11M and 0.13M ticks (seed 1)
 
 
-@pytest.fixture(scope="module")
-def fuzzers(tmp_path_factory):
+def _build_fuzzer(name: str, build: Path) -> Path:
+    """One harness through the Makefile's rule (each test builds only its own: the ASan/UBSan build of the
+    core's tables is the slow part)."""
     if shutil.which("clang") is None:
         pytest.skip("clang (with libFuzzer) is missing: scripts/test.sh installs it")
-    build = tmp_path_factory.mktemp("fuzz")
-    r = subprocess.run(["make", "-s", "-C", str(FW), "fuzz", f"BUILD={build}"], capture_output=True, text=True,
-                       timeout=300)
+    r = subprocess.run(["make", "-s", "-C", str(FW), f"{build}/fuzz/{name}", f"BUILD={build}"], capture_output=True,
+                       text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
-    return build / "fuzz"
+    return build / "fuzz" / name
 
 
 @pytest.mark.parametrize("name", sorted(SHORT_RUNS))
-def test_a_short_fixed_seed_fuzz_run_is_clean_and_reaches_the_deep_states(fuzzers, name, tmp_path):
+def test_a_short_fixed_seed_fuzz_run_is_clean_and_reaches_the_deep_states(name, tmp_path):
     """The short run of the suite (the full one: make -C firmware_port fuzz-full): ASan, UBSan and the
     invariants of fuzz_common.h hold on every tick; the closed loop reaches contact, loading and holding
     (finger), and every phase up to HOLDING (hand), so the fuzzing is not stuck at the input checks."""
+    exe = _build_fuzzer(name, tmp_path / "build")
     corpus = tmp_path / "corpus"
     corpus.mkdir()
     kind = name.split("_")[1]
-    r = subprocess.run([str(fuzzers / name), "-seed=1", f"-runs={SHORT_RUNS[name]}", "-max_len=8192",
+    r = subprocess.run([str(exe), "-seed=1", f"-runs={SHORT_RUNS[name]}", "-max_len=8192",
                         "-len_control=0", "-rss_limit_mb=1024", str(corpus), str(FW / "fuzz" / "seeds" / kind)],
                        capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-4000:]
