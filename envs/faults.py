@@ -16,9 +16,12 @@ encoder_glitch  device   one reading (the onset tick's) is off by ``value`` coun
                          the counter reads true again
 encoder_jump    device   the counter is off by ``value`` counts (default 1000) from the onset on (a lost
                          zero / a missed index): a permanent offset
-tendon_slack    plant    the tendon gains ``value`` m of length (default 5 mm: a knot slips): the SEA's
-                         stretch ``x - l`` drops by it, so the tension drops and the spool reels in
-                         without load until the slack is taken up; the encoder still counts the spool
+tendon_slack    plant    the tendon gains ``value`` m of length (default 10 mm, at most 10 mm: a knot
+                         slips): the SEA's stretch ``x - l`` drops by it, so the tension drops, the finger
+                         springs back and the spool reels in without load until the slack is taken up; the
+                         encoder still counts the spool. (A slip shorter than the tendon's current
+                         flexion excursion is mostly taken up by the finger springing back: at 6 mm of
+                         flexion a 5 mm slip re-tensions within ~33 ticks.)
 tendon_snap     plant    the tendon breaks: it carries no tension at all from the onset on (the plant's
                          stretch is kept below zero, so the SEA's block relaxes to rest, the joints get no
                          tendon torque and the finger springs back); the spool runs free and the encoder
@@ -34,9 +37,16 @@ tick_overrun    device   the device misses ``value`` ticks (default 2) at the on
 
 ``channel`` is a PSF channel: an index or a name of the env's channels (FingerBench and FingerGrasp have one,
 0 or the finger's name; HandGrasp and BlindGrasp five: index, middle, ring, little, thumb_ip); a
-``tick_overrun`` is the device's and ignores it (give 0). ``info["faults"]`` lists the faults active at the
-step's last tick (dicts: kind, channel (index), start_s, value) and ``info["device_tick"]`` the tick counter
-the device sees.
+``tick_overrun`` is the device's and ignores it (give 0). With faults configured, ``info["faults"]`` lists the
+faults active at the step's last tick (dicts: kind, channel (index), start_s, value) and ``info["device_tick"]``
+is the tick counter the device sees (without faults neither key is there and nothing in the step changes). The
+observation keeps the device's value: a dropout's -1 is one code below a raw observation space's low bound.
+
+What the firmware makes of each (policies.state_machine, the C core alike; bounds from the onset reading, at
+full duty in a flexing phase): saturated ADC -> FAULT_ADC_RANGE, dropout -> FAULT_SENSOR_DROPOUT, glitch or
+jump (beyond max_counts_per_tick) -> FAULT_ENCODER_JUMP, overrun -> FAULT_TICK_GAP, all on the tick read;
+slack and snap -> FAULT_TENDON_SLACK within 50 ticks (from free-flexion tension); stuck ADC -> FAULT_ADC_STUCK
+within 50 (past the blank excursion); stall -> FAULT_MOTOR_STALL within 121 (Thresholds.stall_ticks + 1).
 
 The plant faults change the tendon bank's motor state between ticks (:func:`_motor_state`: the same two
 attributes, ``excursion`` [m] and ``speed`` [m/s], on either backend), so the physics (tension, joint torques,
@@ -61,7 +71,8 @@ PLANT_KINDS = ("tendon_slack", "tendon_snap", "motor_stall")
 DEVICE_KINDS = ("adc_stuck", "adc_saturated", "encoder_glitch", "encoder_jump", "sensor_dropout", "tick_overrun")
 KINDS = DEVICE_KINDS[:4] + PLANT_KINDS + DEVICE_KINDS[4:]
 DEFAULT_VALUE: Dict[str, Union[int, float]] = {"adc_saturated": 2047, "encoder_glitch": 1000, "encoder_jump": 1000,
-                                               "tendon_slack": 5.0e-3, "tick_overrun": 2}
+                                               "tendon_slack": 10.0e-3, "tick_overrun": 2}
+MAX_SLACK = 0.01  # m: a tendon_slack fault's largest value (the spool range's 10 mm below zero)
 MAX_COUNTS = 10 ** 6  # |value| of an encoder fault: 4.5 m of tendon, far beyond any spool
 SNAP_GAP = 1.0e-3  # m: a snapped tendon's stretch is kept this far below zero (> one tick of joint motion)
 
@@ -108,8 +119,10 @@ def _check_value(kind: str, v: object) -> Optional[Union[int, float]]:
     if kind == "tendon_slack":
         if isinstance(v, bool) or not isinstance(v, numbers.Real):
             raise TypeError(f"a tendon_slack fault's value is metres of slack (a real number), got {v!r}")
-        if not (math.isfinite(v) and 0.0 < v <= 0.05):
-            raise ValueError(f"a tendon_slack fault's value must be in (0, 0.05] m, got {v!r}")
+        # at most 10 mm: the plant's excursion (the spool's minus the slack) must stay inside the motor's range
+        # (MotorParams.excursion_range starts at -10 mm), where the motor model would clamp it
+        if not (math.isfinite(v) and 0.0 < v <= MAX_SLACK):
+            raise ValueError(f"a tendon_slack fault's value must be in (0, {MAX_SLACK}] m, got {v!r}")
         return float(v)
     # integer kinds: a float with an integral value is accepted (JSON writes ints as ints, but be lenient)
     if isinstance(v, bool) or not isinstance(v, numbers.Real) or not float(v).is_integer():

@@ -40,7 +40,7 @@ typedef enum { PSF_CFG_OK, PSF_CFG_MISSING, PSF_CFG_TABLE_SIZE, PSF_CFG_TABLE_GR
     PSF_CFG_PERSIST, PSF_CFG_THRESHOLD, PSF_CFG_SLOPE_ORDER, PSF_CFG_SUPPORT_FRACTION, PSF_CFG_DUTY,
     PSF_CFG_ADC_LIMITS, PSF_CFG_ENCODER_LIMIT, PSF_CFG_CALIBRATION, PSF_CFG_METRES_PER_COUNT, PSF_CFG_CMC,
     PSF_CFG_GRASP_CHANNELS, PSF_CFG_GRASP_MIN_CHANNELS, PSF_CFG_GRASP_TOLERANCE, PSF_CFG_GRASP_DWELL,
-    PSF_CFG_GRASP_TIMEOUT, PSF_CFG_GRASP_DROP, ... } psf_cfg_t;
+    PSF_CFG_GRASP_TIMEOUT, PSF_CFG_GRASP_DROP, PSF_CFG_SUPERVISION, ... } psf_cfg_t;
 typedef struct { float x0; float dx; int32_t n; const float *v; } psf_utable_t;
 typedef struct { psf_utable_t t_free; psf_utable_t q1_free; psf_utable_t q2_free; psf_utable_t t_locked;
     psf_utable_t x_locked; float pip_inverse[6]; float pip_inverse_l_max; float k_t; float initial_angle; }
@@ -49,7 +49,10 @@ typedef struct { int32_t window; int32_t type_delay; float r_prox; float r_dist;
     float s_instab; int32_t slope_window; float slope_min_dx; float rigid_eval_tension; float target_tension;
     bool halt_on_soft; float blank_excursion; float duty_close; float duty_preload; float duty_open;
     int32_t hold_settle; float dist_extension; float dist_flexion; float support_lost_fraction;
-    int32_t dist_persist; int32_t adc_min_valid; int32_t adc_max_valid; int32_t max_counts_per_tick; }
+    int32_t dist_persist; int32_t adc_min_valid; int32_t adc_max_valid; int32_t max_counts_per_tick;
+    int32_t adc_fail_code; float stall_duty; int32_t stall_ticks; float slack_tension; float slack_excursion;
+    int32_t stuck_counts; int32_t timeout_flexion; int32_t timeout_loading; int32_t timeout_preload;
+    int32_t timeout_release; }
     psf_thresholds_t;
 typedef struct { float x_pc; float t_pc; float x_dc; float t_dc; float q1; float q2; float k_rel;
     float max_local_slope; int32_t grasp; int32_t rigid; float hold_baseline; float rmse; float local_slope;
@@ -63,7 +66,7 @@ typedef struct { uint32_t tick; int32_t code[5]; int32_t counts[5]; psf_command_
     int32_t cmc_target; bool cmc_enable; } psf_hand_in_t;
 typedef struct { psf_tick_out_t finger[5]; bool pause[5]; psf_est_t est[5]; float cmc_duty; } psf_hand_out_t;
 typedef enum { PSF_PHASE_IDLE = 0, PSF_PHASE_OPPOSE = 1, PSF_PHASE_CLOSE = 2, PSF_PHASE_LOAD = 3,
-    PSF_PHASE_READY = 4, PSF_PHASE_HOLDING = 5, PSF_PHASE_RELEASE = 6 } psf_phase_t;
+    PSF_PHASE_READY = 4, PSF_PHASE_HOLDING = 5, PSF_PHASE_RELEASE = 6, PSF_PHASE_FAULT = 7 } psf_phase_t;
 typedef enum { PSF_GRASP_NONE = 0, PSF_GRASP_POWER = 1, PSF_GRASP_TRIPOD = 2 } psf_grasp_type_t;
 typedef enum { PSF_HCMD_NONE = 0, PSF_HCMD_GRASP_POWER = 1, PSF_HCMD_GRASP_TRIPOD = 2, PSF_HCMD_LIFTED = 3,
     PSF_HCMD_RELEASE = 4, PSF_HCMD_STOP = 5 } psf_hand_command_t;
@@ -73,7 +76,7 @@ typedef enum { PSF_HEV_NONE = 0, ... } psf_hand_event_t;
 typedef struct { int32_t cmc_target; uint32_t channels; int32_t min_channels; } psf_grasp_type_config_t;
 typedef struct { psf_grasp_type_config_t type[2]; int32_t cmc_open_target; int32_t cmc_tolerance; int32_t cmc_dwell;
     int32_t oppose_timeout; int32_t close_timeout; int32_t load_timeout; int32_t release_timeout;
-    int32_t drop_count; } psf_grasp_config_t;
+    int32_t drop_count; bool stop_on_fault; } psf_grasp_config_t;
 typedef struct { psf_grasp_config_t cfg; psf_phase_t phase; psf_grasp_type_t type; uint32_t phase_tick; int32_t dwell;
     bool lost[5]; bool touched[5]; bool support_lost[5]; psf_command_t pending[5]; } psf_grasp_t;
 typedef struct { uint32_t tick; int32_t code[5]; int32_t counts[5]; int32_t cmc_counts; psf_hand_command_t command; }

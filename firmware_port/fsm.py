@@ -233,6 +233,7 @@ def c_grasp_config(g: GraspConfig):
     for name in ("cmc_open_target", "cmc_tolerance", "cmc_dwell", "oppose_timeout", "close_timeout", "load_timeout",
                  "release_timeout", "drop_count"):
         setattr(c, name, int(getattr(g, name)))
+    c.stop_on_fault = bool(g.stop_on_fault)
     return c
 
 
@@ -242,4 +243,4 @@ def grasp_config_from_c(c) -> GraspConfig:
                              int(c.type[k].min_channels)) for k in range(2)]
     return GraspConfig(types[0], types[1], *(int(getattr(c, n)) for n in (
         "cmc_open_target", "cmc_tolerance", "cmc_dwell", "oppose_timeout", "close_timeout", "load_timeout",
-        "release_timeout", "drop_count")))
+        "release_timeout", "drop_count")), stop_on_fault=bool(c.stop_on_fault))

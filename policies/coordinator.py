@@ -32,11 +32,17 @@ issues the per-finger commands and the CMC target itself and calls ``step``; the
          the target tension -> HOLD; none -> SOFT -> HALTED_SOFT) --every one in HOLD/HALTED_SOFT--> READY
     READY --LIFTED (host: the arm has lifted)--> HOLDING --SUPPORT_LOST on drop_count channels--> DROPPED
     RELEASE (OPEN to all five, CMC to its open target) --all IDLE/FAULT, CMC within tol--> IDLE
-    any --STOP--> IDLE (STOP to all, CMC off);  any --RELEASE--> RELEASE
+    any --STOP--> IDLE (STOP to all, CMC off);  any but FAULT --RELEASE--> RELEASE
+    any but IDLE --a finger in FAULT, stop_on_fault (issue 12)--> FAULT (all motors off) --STOP--> IDLE
 
 Rules (same order of evaluation in C, one tick):
 
-1. The host command. STOP: IDLE at once. RELEASE: RELEASE (a no-op in RELEASE). GRASP_*: only in IDLE.
+0. (Read with 4.) ``GraspConfig.stop_on_fault`` (issue 12): in any phase but IDLE and FAULT, a finger whose state
+   is FAULT after its step stops the grasp before rule 4's other checks: FAULT_STOP (arg = the lowest such channel),
+   every finger duty and the CMC duty of this tick set to 0, STOP to every other finger on the next tick, phase
+   FAULT (CMC loop off; RELEASE, GRASP_* and LIFTED rejected) until the host's STOP. Off by default (issue 9's
+   rule below: a faulted channel is lost and the grasp goes on).
+1. The host command. STOP: IDLE at once. RELEASE: RELEASE (a no-op in RELEASE, rejected in FAULT). GRASP_*: only in IDLE.
    LIFTED: only in READY. Any other command in a phase is ignored and reported REJECTED (arg = command).
 2. OPPOSE, on this tick's CMC counts: the dwell counter counts consecutive ticks with
    ``|cmc_counts - cmc_target| <= cmc_tolerance``; when it reaches ``cmc_dwell`` the hand enters CLOSE and
@@ -99,6 +105,7 @@ class Phase(enum.IntEnum):
     READY = 4
     HOLDING = 5
     RELEASE = 6
+    FAULT = 7  # a finger faulted with stop_on_fault: every motor off, the CMC loop off, until the host's STOP
 
 
 class GraspType(enum.IntEnum):
@@ -136,6 +143,7 @@ class HandEvent(enum.IntEnum):
     LOAD_TIMEOUT = 13
     RELEASE_TIMEOUT = 14
     REJECTED = 15  # arg = the HandCommand that is not valid in this phase (ignored)
+    FAULT_STOP = 16  # stop_on_fault: a finger is in FAULT: all motors off, FAULT entered; arg = that channel
 
 
 MAX_HAND_EVENTS = 16  # per tick (at most 9 reachable: a command, OPPOSED, 5 x CHANNEL_LOST, ABORTED, ...)
@@ -245,6 +253,10 @@ class GraspConfig:
     load_timeout: int = 5000
     release_timeout: int = 3000
     drop_count: int = 2  # channels whose support must be lost: one alone is that finger's slip
+    # issue 12: any finger in FAULT stops the grasp (FAULT_STOP: every duty of that tick and the CMC's to 0,
+    # STOP to the other fingers on the next tick, phase FAULT until the host's STOP). False keeps issue 9's rule
+    # (a faulted channel is lost; the grasp goes on with the others, tests/test_coordinator.py)
+    stop_on_fault: bool = False
 
     def __post_init__(self) -> None:
         # psf_grasp_config_check's rules, in its order (one psf_cfg_t code each)
@@ -264,6 +276,8 @@ class GraspConfig:
                 raise ValueError(f"{name} must be >= 1 [ticks], got {getattr(self, name)}")
         if self.drop_count < 1:
             raise ValueError(f"drop_count must be >= 1, got {self.drop_count}")
+        if not isinstance(self.stop_on_fault, (bool, np.bool_)):
+            raise ValueError(f"stop_on_fault must be True or False, got {self.stop_on_fault!r}")
 
     def of(self, grasp: GraspType) -> GraspTypeConfig:
         return self.power if grasp == GraspType.POWER else self.tripod
@@ -404,7 +418,9 @@ class HandCoordinator:
             cmds = [Command.STOP] * N
             ev.append((tick, HandEvent.STOPPED, -1))
         elif command == HandCommand.RELEASE:
-            if self.phase != Phase.RELEASE:
+            if self.phase == Phase.FAULT:  # a faulted hand moves nothing before the host's STOP
+                ev.append((tick, HandEvent.REJECTED, int(command)))
+            elif self.phase != Phase.RELEASE:
                 cmds = self._begin_release(tick)
         elif command in (HandCommand.GRASP_POWER, HandCommand.GRASP_TRIPOD):
             if self.phase == Phase.IDLE:
@@ -437,7 +453,7 @@ class HandCoordinator:
                 ev.append((tick, HandEvent.OPPOSE_TIMEOUT, -1))
                 cmds = self._begin_release(tick)
         # 3. the fingers and the CMC loop
-        if self.phase == Phase.IDLE:
+        if self.phase in (Phase.IDLE, Phase.FAULT):
             target, enable = g.cmc_open_target, False
         elif self.phase == Phase.RELEASE:
             target, enable = g.cmc_open_target, True
@@ -452,6 +468,16 @@ class HandCoordinator:
                        ev: List[Tuple[int, HandEvent, int]]) -> None:
         g = self.grasp_cfg
         states = [o.state for o in out.fingers]
+        if g.stop_on_fault and self.phase not in (Phase.IDLE, Phase.FAULT) and State.FAULT in states:
+            # issue 12: a faulted finger stops the grasp: this tick's duties and the CMC's are 0, the others get
+            # STOP (a faulted one stays FAULT, so that the host sees which and why until its STOP)
+            ev.append((tick, HandEvent.FAULT_STOP, states.index(State.FAULT)))
+            for o in out.fingers:
+                o.duty = F32(0.0)
+            out.cmc_duty = F32(0.0)
+            self.pending = [Command.NONE if s == State.FAULT else Command.STOP for s in states]
+            self._enter(Phase.FAULT, tick)
+            return
         if self.phase in (Phase.CLOSE, Phase.LOAD, Phase.READY, Phase.HOLDING):
             chans = self._channels()
             for i in chans:

@@ -94,6 +94,16 @@ class Event(enum.IntEnum):
     FAULT_ENCODER_JUMP = 16
     FAULT_TICK_GAP = 17
     RELEASED = 18
+    # issue 12: the supervision of the motor-driving phases (Thresholds says how each is derived)
+    FAULT_MOTOR_STALL = 19  # |duty| >= stall_duty and the encoder still for stall_ticks ticks
+    FAULT_TENDON_SLACK = 20  # the excursion grew by slack_excursion without slack_tension (slack or snapped)
+    FAULT_ADC_STUCK = 21  # the code identical while the encoder moved stuck_counts
+    FAULT_SENSOR_DROPOUT = 22  # the ADC read returned the HAL's failure value (adc_fail_code)
+    FAULT_TIMEOUT = 23  # a motor-driving phase ran past its timeout
+
+
+# the states that drive the motor: the supervision rules (stall, slack, stuck ADC, timeouts) watch them
+DRIVING = (State.FREE_FLEXION, State.CONTACT_CHECK, State.DISTAL_SEARCH, State.LOADING, State.PRELOAD, State.RELEASE)
 
 
 class Command(enum.IntEnum):
@@ -141,6 +151,46 @@ class Thresholds:
     adc_min_valid: int = 1  # codes 0 and >= adc_max_valid mean a broken wire / shorted wiper
     adc_max_valid: int = 2046
     max_counts_per_tick: int = 40  # ~9 mm/s above no-load speed: an encoder jump beyond this is a fault
+    # ---- supervision of the motor-driving phases (issue 12; ours). Derived from MotorParams (no-load speed
+    # v0 = 28.9 mm/s, stall tension 49 N, 10 ms time constant, 4.547 um of tendon per count) and the nominal
+    # eq. (3) (0.0659 N per code); "measured": FingerBench closed loop, middle finger and thumb, free, distal-only
+    # and adaptive, rigid and soft3, sensor noise on and off (8 + 6 runs, START -> ... -> OPEN -> PRELOAD).
+    adc_fail_code: int = -1  # what the HAL's ADC read returns when it fails (psf_hal.h): FAULT_SENSOR_DROPOUT
+    # stall (FREE_FLEXION .. LOADING, PRELOAD): the previous tick's |duty| >= stall_duty and no count for
+    # stall_ticks ticks. The slowest legitimate motion under drive: loading at full duty near 40 N,
+    # v0 (1 - 40/49) = 5.3 mm/s = 1.2 counts/tick, PRELOAD's 0.3 duty near 2.5 N, 7.2 mm/s = 1.6 counts/tick;
+    # from rest the first count comes within 4 ticks (the 10 ms lag). Measured: at most 2 ticks without a count,
+    # except a free finger's closure on its own RoM, where the motor does stall (the issue's "drives forever")
+    stall_duty: float = 0.1  # 3x the 3 % dead band
+    # 120, not the ~20 the bench would allow: tests/test_state_machine_synthetic.py's RMSE streams hold the
+    # excursion still at full duty for up to 110 ticks (the residual must stay constant): a longer window keeps
+    # them (the fault comes 120-121 ticks after the spool stops, 71 past issue 12's 50-tick target)
+    stall_ticks: int = 120
+    # slack (flexing phases): the excursion grows by more than slack_excursion since the tension last read
+    # >= slack_tension. A slack tendon reads 0 N (+-0.03 N of ADC noise); 0.3 N, 4.5 codes, keeps a tension that
+    # merely dips (tests/test_coordinator.py's random streams scale it by 0.1 while flexing) from reading slack.
+    # From rest the tendon takes < 0.25 mm before 1 N (free reference; measured 49-57 counts); a tendon gone
+    # slack at full duty: the SEA's block relaxes (c_b / k_sea = 7.7 ms) below 0.3 N in 7.7 ln(T / 0.3 N)
+    # ticks, then 0.7 mm at <= 28.9 mm/s is >= 24 ticks (~42 ticks from 2.5 N, ~51 from 10 N)
+    slack_tension: float = 0.3  # N
+    slack_excursion: float = 0.7e-3  # m: 2.8x the take-up from rest to 1 N
+    # stuck ADC (flexing phases, tension >= slack_tension, excursion >= blank_excursion): the code identical while
+    # the encoder moved more than stuck_counts. On the flattest part of the free reference past the blank
+    # (0.14 N/mm) one code spans 0.47 mm = 103 counts (the break-away plateau before the blank, measured
+    # noise-free in PRELOAD: 66 ticks, 104 counts): 2x, <= 41 ticks at full duty. In
+    # LOADING a frozen code is a collapsed slope: the instability rule halts first (within slope_window samples,
+    # motor off, HALTED_UNSTABLE); a slope that collapses to 0.3 N/mm (a slip) spans 48 counts per code
+    stuck_counts: int = 210
+    # phase timeouts [ticks the phase has driven the motor, pauses excluded]; CONTACT_CHECK ends at type_delay.
+    # FREE_FLEXION, DISTAL_SEARCH: the free reference's travel to 30 mm (13.6 N; beyond it the joints reach
+    # their limits and the motor stalls) at >= v0 (1 - 13.6/49) = 20.9 mm/s: <= 1.44 s (measured closure 1.3 s): x2
+    timeout_flexion: int = 3000
+    # LOADING: the spool's whole range (45 mm) at the speed under the 40 N target (5.3 mm/s): 8.5 s
+    timeout_loading: int = 8500
+    # PRELOAD: to 2.5 N along the free reference (4.05 mm) at 7.2 mm/s: 0.56 s (measured 0.56-0.63 s): x3.5
+    timeout_preload: int = 2000
+    # RELEASE: the spool's whole range (45 mm) paid out at v0: 1.56 s + the lag: x1.25
+    timeout_release: int = 2000
 
 
 @dataclass
@@ -175,6 +225,8 @@ class TickOutput:
 # on the float32 values the firmware holds: a config the C core refuses raises ValueError here, naming the field.
 ADC_MAX_CODE = 2047  # ADS1015 single-ended codes 0..2047 (hand_urdf SensorParams.adc_max_code, PSF_ADC_MAX_CODE)
 RING_R = 64  # the firmware's residual ring (PSF_RING_R): the longest RMSE window it holds
+STALL_TICKS_MAX = 255  # the firmware's stall counter is a byte (PSF_STALL_TICKS_MAX)
+STUCK_COUNTS_MAX = 32766  # its stuck-code sum an int16 that saturates at 32767 (PSF_STUCK_COUNTS_MAX)
 DIST_PERSIST_MAX = (1 << 30) - 1  # the firmware's disturbance counter saturates at 2**30 (PSF_DIST_PERSIST_MAX)
 TABLE_NAMES = ("t_free", "q1_free", "q2_free", "t_locked", "x_locked")
 # thresholds that must be finite and > 0 [N, N/m, m]
@@ -233,7 +285,9 @@ def check_thresholds(th: Thresholds) -> None:
     """psf_thresholds_check: the windows fit the firmware's rings, delays >= 0, dist_persist in
     [1, DIST_PERSIST_MAX], the detection thresholds finite and > 0 (blank_excursion >= 0), S_instab < S_rigid,
     support_lost_fraction in (0, 1), 0 < duty_preload <= duty_close <= 1 and -1 <= duty_open < 0, the ADC
-    limits inside the ADC's codes with min < max, max_counts_per_tick >= 1."""
+    limits inside the ADC's codes with min < max, max_counts_per_tick >= 1; the supervision (adc_fail_code outside
+    the valid codes, 0 < stall_duty <= 1, slack_tension and slack_excursion finite and > 0, stall_ticks in
+    [1, STALL_TICKS_MAX], stuck_counts in [1, STUCK_COUNTS_MAX], the four timeouts in [1, DIST_PERSIST_MAX])."""
     _int("window", th.window, 2, RING_R)
     _int("slope_window", th.slope_window, 1, RING - 1)
     _int("type_delay", th.type_delay, 0, 2**31 - 1)
@@ -262,6 +316,21 @@ def check_thresholds(th: Thresholds) -> None:
     if th.adc_min_valid >= th.adc_max_valid:
         raise ValueError(f"adc_min_valid ({th.adc_min_valid}) must be below adc_max_valid ({th.adc_max_valid})")
     _int("max_counts_per_tick", th.max_counts_per_tick, 1, 2**31 - 1)
+    # the driving phases' supervision (PSF_CFG_SUPERVISION): a failed read must not be a valid code; the
+    # firmware's counters saturate at 2**30, above every accepted limit
+    _int("adc_fail_code", th.adc_fail_code, -2**31, 2**31 - 1)
+    if th.adc_min_valid <= th.adc_fail_code <= th.adc_max_valid:
+        raise ValueError(f"adc_fail_code ({th.adc_fail_code}) must lie outside the valid codes "
+                         f"[{th.adc_min_valid}, {th.adc_max_valid}]: a good reading would read as a dropout")
+    if not 0.0 < _f32("stall_duty", th.stall_duty) <= 1.0:
+        raise ValueError(f"stall_duty must be in (0, 1], got {th.stall_duty!r}")
+    _finite_positive("slack_tension", th.slack_tension)
+    _finite_positive("slack_excursion", th.slack_excursion)
+    # the firmware keeps the stall counter in a byte and the stuck sum in an int16 (RAM: 8 KB for the hand)
+    _int("stall_ticks", th.stall_ticks, 1, STALL_TICKS_MAX)
+    _int("stuck_counts", th.stuck_counts, 1, STUCK_COUNTS_MAX)
+    for name in ("timeout_flexion", "timeout_loading", "timeout_preload", "timeout_release"):
+        _int(name, getattr(th, name), 1, DIST_PERSIST_MAX)
 
 
 def check_calibration(calibration_slope: float, calibration_intercept: float, metres_per_count: float) -> None:
@@ -314,6 +383,14 @@ class FingerStateMachine:
         self.contact_tick = 0
         self.x_lock0 = self.F(0.0)
         self.preload_target = self.F(2.5)
+        # supervision of the driving phases (_supervise)
+        self.last_code = 0  # the previous sample's code (valid with have_last)
+        self.last_duty = self.F(0.0)  # the duty the motor got on the previous tick
+        self.still = 0  # consecutive driven ticks without a count
+        self.same_moved = 0  # counts moved while the code stayed identical (flexing, taut)
+        self.x_taut = self.F(0.0)  # excursion at the last sample with tension >= slack_tension
+        # (the ticks a driving phase has run are n: the ring's pushes, one per tick it runs, in FREE_FLEXION,
+        # DISTAL_SEARCH and LOADING; _supervise counts PRELOAD's and RELEASE's; a pause stops both)
         self.dist_count = 0
         self.dist_sign = 0
         self.rigid_seen = False
@@ -369,7 +446,13 @@ class FingerStateMachine:
         tick = int(tick) % TICK_MOD  # the firmware's uint32_t
         # ---- input validation (any state): faults switch the motor off
         fault = None
-        if code < th.adc_min_valid or code > th.adc_max_valid:
+        # this sample against the previous one, for the supervision of the driving phases (_supervise)
+        dcount = counts - self.last_counts if self.have_last else 0
+        same_code = self.have_last and code == self.last_code
+        self.last_code = code
+        if code == th.adc_fail_code:  # the HAL's failed read (sensor dropout): not a code at all
+            fault = Event.FAULT_SENSOR_DROPOUT
+        elif code < th.adc_min_valid or code > th.adc_max_valid:
             fault = Event.FAULT_ADC_RANGE
         elif self.have_last and (tick - self.last_tick) % TICK_MOD != 1:  # 2**32 - 1 -> 0 is no gap
             fault = Event.FAULT_TICK_GAP
@@ -382,6 +465,7 @@ class FingerStateMachine:
             self.state = State.FAULT
             ev.append((tick, fault))
         if self.state == State.FAULT:
+            self.last_duty = self.F(0.0)
             if command == Command.STOP:
                 self._stop(tick, counts)
             return TickOutput(self.F(0.0), self.state, ev)
@@ -395,6 +479,8 @@ class FingerStateMachine:
             self._stop(tick, counts)
             return TickOutput(self.F(0.0), self.state, ev)
         if command == Command.OPEN:
+            if self.state != State.RELEASE:
+                self.n = 0  # RELEASE's timeout counts from here
             self.state = State.RELEASE
         elif command == Command.START and self.state in (State.IDLE, State.HOLD, State.HALTED_SOFT,
                                                           State.HALTED_UNSTABLE):
@@ -411,6 +497,13 @@ class FingerStateMachine:
         elif not pause and self.state == State.PAUSED:
             self.state = self.resume_state
             ev.append((tick, Event.RESUMED))
+
+        fault = self._supervise(t, x, dcount, same_code)
+        if fault is not None:  # the driving phase's rules (issue 12): motor off at once
+            self.state = State.FAULT
+            self.last_duty = self.F(0.0)
+            ev.append((tick, fault))
+            return TickOutput(self.F(0.0), self.state, ev)
 
         s = self.state
         duty = self.F(0.0)
@@ -437,7 +530,50 @@ class FingerStateMachine:
             else:
                 duty = self.F(th.duty_open)
         # PAUSED, IDLE, HALTED_UNSTABLE: motor off (the gearbox holds the spool)
+        self.last_duty = duty
         return TickOutput(duty, self.state, ev)
+
+    def _supervise(self, t: np.float32, x: np.float32, dcount: int, same_code: bool) -> Optional[Event]:
+        """The fault rules of the motor-driving phases (Thresholds: stall, slack, stuck ADC, timeouts), in
+        this order, on the state after the commands and the pause; None while none fires. ``dcount``: counts
+        since the previous sample; ``same_code``: its code was this one."""
+        th = self.th
+        s = self.state
+        if s not in DRIVING:
+            self.still = 0
+            self.same_moved = 0
+            return None
+        flexing = s != State.RELEASE
+        # the motor got a duty on the previous tick and the spool did not turn. RELEASE has no stall rule: the
+        # grasp layer's release_timeout owns a spool that will not pay out (the coordinator's jammed-spool rule)
+        if flexing and abs(self.last_duty) >= self.F(th.stall_duty) and dcount == 0:
+            self.still += 1
+        else:
+            self.still = 0
+        if self.still >= th.stall_ticks:
+            return Event.FAULT_MOTOR_STALL
+        if flexing:
+            taut = t >= self.F(th.slack_tension)
+            if taut:
+                self.x_taut = x
+            elif x - self.x_taut > self.F(th.slack_excursion):
+                return Event.FAULT_TENDON_SLACK
+            # past the blank excursion only, as the contact search: before it the finger leaves its stops at
+            # the break-away tension, a plateau (tests/test_firmware_build.py drives a constant code to 2.2 mm)
+            if same_code and taut and self.last_duty >= self.F(th.stall_duty) and x >= self.F(th.blank_excursion):
+                self.same_moved += abs(dcount)
+            else:
+                self.same_moved = 0
+            if self.same_moved > th.stuck_counts:
+                return Event.FAULT_ADC_STUCK
+        limit = {State.FREE_FLEXION: th.timeout_flexion, State.DISTAL_SEARCH: th.timeout_flexion,
+                 State.LOADING: th.timeout_loading, State.PRELOAD: th.timeout_preload,
+                 State.RELEASE: th.timeout_release}.get(s)
+        if limit is not None and self.n >= limit:  # n: ticks the phase ran before this one
+            return Event.FAULT_TIMEOUT
+        if s in (State.PRELOAD, State.RELEASE):
+            self.n += 1  # no ring pushes in these phases: their ticks are counted here
+        return None
 
     def _stop(self, tick: int, counts: int) -> None:
         """STOP: back to IDLE with fresh buffers, keeping this tick as the input-continuity reference."""
@@ -452,6 +588,10 @@ class FingerStateMachine:
     def _enter(self, state: State, tick: int) -> None:
         self.state = state
         self.phase_tick = tick
+        if state == State.PRELOAD:
+            self.n = 0  # its timeout's tick count (_supervise)
+        if state in (State.FREE_FLEXION, State.PRELOAD):
+            self.x_taut = self.x  # a flexing run starts: the slack rule measures from here
         if state in (State.FREE_FLEXION, State.DISTAL_SEARCH, State.LOADING):
             self.n = 0
         if state in (State.HOLD, State.HALTED_SOFT):

@@ -138,6 +138,12 @@ THRESHOLD_CASES = [
     ("duty_preload", 1.01, "DUTY"), ("duty_open", 0.0, "DUTY"), ("duty_open", -1.5, "DUTY"), ("duty_open", 0.5, "DUTY"),
     ("adc_min_valid", -1, "ADC_LIMITS"), ("adc_max_valid", 2048, "ADC_LIMITS"), ("adc_min_valid", 2046, "ADC_LIMITS"),
     ("max_counts_per_tick", 0, "ENCODER_LIMIT"),
+    # the driving phases' supervision (issue 12 item 3, helper B)
+    ("adc_fail_code", 1, "SUPERVISION"), ("adc_fail_code", 2046, "SUPERVISION"), ("stall_duty", 0.0, "SUPERVISION"),
+    ("stall_duty", 1.5, "SUPERVISION"), ("slack_tension", NAN, "SUPERVISION"), ("slack_excursion", 0.0, "SUPERVISION"),
+    ("stall_ticks", 0, "SUPERVISION"), ("stall_ticks", 256, "SUPERVISION"), ("stuck_counts", 32767, "SUPERVISION"),
+    ("timeout_flexion", 0, "SUPERVISION"), ("timeout_loading", 2**30, "SUPERVISION"),
+    ("timeout_preload", 0, "SUPERVISION"), ("timeout_release", -5, "SUPERVISION"),
 ]
 # limits that both accept
 GOOD_THRESHOLDS = [dict(window=2), dict(window=64, slope_window=127), dict(type_delay=0, hold_settle=0, dist_persist=1),

@@ -120,7 +120,9 @@ static int32_t fz_plant_step(fz_plant_t *pl, float duty, int32_t noise)
     /* the spool's end stops (a free finger flexes on without an object): clamped, never a jump */
     pl->pos = pl->pos < -100000 ? -100000 : (pl->pos > 100000 ? 100000 : pl->pos);
     over = pl->pos - pl->contact;
-    return 50 + (over > 0 ? over * pl->stiff : 0);
+    /* free flexion rises one code per 64 counts (0.23 N/mm at 0.066 N/code, inside the free reference's
+     * 0.14-1 N/mm): a code that stays put while the spool turns is the supervision's stuck ADC (issue 12) */
+    return 50 + pl->pos / 64 + (over > 0 ? over * pl->stiff : 0);
 }
 
 /* A code the fuzzer wants extreme: the ADC range's edges and values far outside it. */

@@ -5,7 +5,7 @@
  * Trace file (little endian, written by firmware_port/trace_io.py):
  *   "PSFT", int32 version=1, int32 mode (0 = one finger with the recorded pause input, 1 = hand),
  *   int32 channels (1 or 5), int32 ticks, float32 cal_slope, cal_intercept, metres_per_count, preload,
- *   24 x 4 bytes of thresholds in psf_thresholds_t field order (int32 or float32; bool as int32),
+ *   34 x 4 bytes of thresholds in psf_thresholds_t field order (int32 or float32; bool as int32),
  *   then per tick: uint32 tick (the same 4 bytes as the int32 numpy writes below 2^31), channels x (int32 code, int32 counts, int32 command, int32 pause).
  */
 #include <stdint.h>
@@ -59,6 +59,17 @@ static int read_thresholds(FILE *fp, psf_thresholds_t *th)
     e |= rd_i32(fp, &th->adc_min_valid);
     e |= rd_i32(fp, &th->adc_max_valid);
     e |= rd_i32(fp, &th->max_counts_per_tick);
+    /* the driving phases' supervision (issue 12), appended to psf_thresholds_t */
+    e |= rd_i32(fp, &th->adc_fail_code);
+    e |= rd_f32(fp, &th->stall_duty);
+    e |= rd_i32(fp, &th->stall_ticks);
+    e |= rd_f32(fp, &th->slack_tension);
+    e |= rd_f32(fp, &th->slack_excursion);
+    e |= rd_i32(fp, &th->stuck_counts);
+    e |= rd_i32(fp, &th->timeout_flexion);
+    e |= rd_i32(fp, &th->timeout_loading);
+    e |= rd_i32(fp, &th->timeout_preload);
+    e |= rd_i32(fp, &th->timeout_release);
     return e;
 }
 

@@ -56,7 +56,13 @@ typedef enum {
     PSF_EV_FAULT_ADC_RANGE = 15,
     PSF_EV_FAULT_ENCODER_JUMP = 16,
     PSF_EV_FAULT_TICK_GAP = 17,
-    PSF_EV_RELEASED = 18
+    PSF_EV_RELEASED = 18,
+    /* issue 12: supervision of the motor-driving phases (policies/state_machine.py Thresholds) */
+    PSF_EV_FAULT_MOTOR_STALL = 19,
+    PSF_EV_FAULT_TENDON_SLACK = 20,
+    PSF_EV_FAULT_ADC_STUCK = 21,
+    PSF_EV_FAULT_SENSOR_DROPOUT = 22,
+    PSF_EV_FAULT_TIMEOUT = 23
 } psf_event_t;
 
 typedef enum {
@@ -114,12 +120,23 @@ typedef struct {
     int32_t adc_min_valid;
     int32_t adc_max_valid;
     int32_t max_counts_per_tick;
+    /* supervision of the motor-driving phases (the Python Thresholds' comments derive each) */
+    int32_t adc_fail_code;   /* the HAL's failed ADC read (psf_hal.h PSF_HAL_ADC_FAIL) */
+    float stall_duty;        /* |duty| at or above which the spool must turn */
+    int32_t stall_ticks;     /* driven ticks without a count: FAULT_MOTOR_STALL */
+    float slack_tension;     /* N: the tendon is taut at or above this reading */
+    float slack_excursion;   /* m of excursion without slack_tension: FAULT_TENDON_SLACK */
+    int32_t stuck_counts;    /* counts moved on one identical code: FAULT_ADC_STUCK */
+    int32_t timeout_flexion; /* driven ticks of FREE_FLEXION, DISTAL_SEARCH: FAULT_TIMEOUT */
+    int32_t timeout_loading;
+    int32_t timeout_preload;
+    int32_t timeout_release;
 } psf_thresholds_t;
 
 /* The Python defaults, in field order (a constant initializer, so a board can keep them in flash). */
 #define PSF_THRESHOLDS_DEFAULTS                                                                              \
     {50, 75, 0.4f, 1.0f, 2000.0f, 4150.0f, 800.0f, 80, 40.0e-6f, 20.0f, 40.0f, true, 4.0e-3f, 1.0f, 0.3f,    \
-     -1.0f, 50, 0.6f, 0.6f, 0.25f, 10, 1, 2046, 40}
+     -1.0f, 50, 0.6f, 0.6f, 0.25f, 10, 1, 2046, 40, -1, 0.1f, 120, 0.3f, 0.7e-3f, 210, 3000, 8500, 2000, 2000}
 
 /* ---- configuration checks: what psf_finger_init, psf_hand_init, psf_hand_set_thresholds and
  * psf_hand_set_grasp_config return. 0 accepts the config; each refused rule has its own code, so that a
@@ -127,6 +144,8 @@ typedef struct {
  * on the same rules). A refused config leaves the finger/hand as it was; the board main drives no motor. */
 #define PSF_ADC_MAX_CODE 2047          /* ADS1015 single-ended: codes 0..2047 (hand_urdf SensorParams) */
 #define PSF_DIST_PERSIST_MAX 0x3FFFFFFF /* the C disturbance counter saturates at 2^30 */
+#define PSF_STALL_TICKS_MAX 255         /* the stall counter is a byte */
+#define PSF_STUCK_COUNTS_MAX 32766      /* the stuck-code sum is an int16 saturating at 32767 */
 typedef enum {
     PSF_CFG_OK = 0,
     PSF_CFG_MISSING = -1,          /* tables or thresholds NULL (e.g. a channel outside 0..4) */
@@ -156,7 +175,12 @@ typedef enum {
     PSF_CFG_GRASP_TOLERANCE = -22, /* cmc_tolerance < 0 */
     PSF_CFG_GRASP_DWELL = -23,     /* cmc_dwell < 1 */
     PSF_CFG_GRASP_TIMEOUT = -24,   /* oppose/close/load/release timeout < 1 */
-    PSF_CFG_GRASP_DROP = -25       /* drop_count < 1 */
+    PSF_CFG_GRASP_DROP = -25,      /* drop_count < 1 */
+    PSF_CFG_SUPERVISION = -26      /* the driving phases' rules: adc_fail_code inside [adc_min_valid,
+                                    * adc_max_valid]; stall_duty not in (0, 1]; slack_tension, slack_excursion
+                                    * not finite and > 0; stall_ticks outside [1, PSF_STALL_TICKS_MAX],
+                                    * stuck_counts outside [1, PSF_STUCK_COUNTS_MAX], a timeout outside
+                                    * [1, PSF_DIST_PERSIST_MAX] */
 } psf_cfg_t;
 
 /* Estimates (NaN until known), the Python Estimates' fields. */
@@ -217,8 +241,16 @@ typedef struct {
     bool rigid_seen;
     bool have_last; /* a previous sample exists: last_tick/last_counts are the continuity reference
                      * (next to rigid_seen: the padding already there holds it, no RAM added) */
+    /* supervision of the driving phases (FingerStateMachine._supervise), packed for the 8 KB RAM budget: the
+     * two bytes sit in the padding after the bools; a driving phase's tick count is n (ring pushes in
+     * FREE_FLEXION, DISTAL_SEARCH, LOADING; counted by supervise in PRELOAD and RELEASE) */
+    uint8_t drove; /* the previous tick's duty: bit 0 |duty| >= stall_duty, bit 1 duty >= stall_duty */
+    uint8_t still; /* consecutive driven ticks without a count (stall_ticks <= PSF_STALL_TICKS_MAX) */
     float t;
     float x;
+    int16_t last_code;  /* the previous sample's code, clamped to int16 (an out-of-range code faults) */
+    int16_t same_moved; /* counts moved on one identical code (flexing, taut); saturates at 32767 */
+    float x_taut;       /* excursion at the last sample with tension >= slack_tension */
     float buf_t[PSF_RING];
     float buf_x[PSF_RING];
     float buf_r[PSF_RING_R];
@@ -283,8 +315,11 @@ typedef enum {
     PSF_PHASE_LOAD = 3,
     PSF_PHASE_READY = 4,
     PSF_PHASE_HOLDING = 5,
-    PSF_PHASE_RELEASE = 6
+    PSF_PHASE_RELEASE = 6,
+    PSF_PHASE_FAULT = 7 /* a finger faulted with stop_on_fault: all motors off until the host's STOP */
 } psf_phase_t;
+#define PSF_N_PHASES 8 /* IDLE .. FAULT (the fuzz harness's phase range) */
+#define PSF_N_PHASES 8 /* phases 0..PSF_N_PHASES-1 (the fuzz harness's range check) */
 
 typedef enum { PSF_GRASP_NONE = 0, PSF_GRASP_POWER = 1, PSF_GRASP_TRIPOD = 2 } psf_grasp_type_t;
 
@@ -313,7 +348,8 @@ typedef enum {
     PSF_HEV_CLOSE_TIMEOUT = 12,
     PSF_HEV_LOAD_TIMEOUT = 13,
     PSF_HEV_RELEASE_TIMEOUT = 14,
-    PSF_HEV_REJECTED = 15 /* arg: the rejected command */
+    PSF_HEV_REJECTED = 15, /* arg: the rejected command */
+    PSF_HEV_FAULT_STOP = 16 /* stop_on_fault: a finger in FAULT stopped the grasp; arg: that channel */
 } psf_hand_event_t;
 
 typedef struct {
@@ -332,11 +368,12 @@ typedef struct {
     int32_t load_timeout;
     int32_t release_timeout;
     int32_t drop_count; /* channels whose SUPPORT_LOST means the object dropped */
+    bool stop_on_fault; /* issue 12: a finger in FAULT stops the grasp (PSF_PHASE_FAULT); false: issue 9's rule */
 } psf_grasp_config_t;
 
 /* GraspConfig's defaults (policies/coordinator.py): power 95 deg, tripod 60 deg at 20.1 counts/deg. */
 #define PSF_GRASP_CONFIG_DEFAULTS                                                                            \
-    {{{1910, 0x1Fu, 3}, {1206, 0x13u, 2}}, 0, 20, 20, 3000, 3000, 5000, 3000, 2}
+    {{{1910, 0x1Fu, 3}, {1206, 0x13u, 2}}, 0, 20, 20, 3000, 3000, 5000, 3000, 2, false}
 
 typedef struct {
     psf_grasp_config_t cfg;

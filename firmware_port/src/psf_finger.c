@@ -38,6 +38,16 @@ void psf_thresholds_default(psf_thresholds_t *th)
     th->adc_min_valid = d.adc_min_valid;
     th->adc_max_valid = d.adc_max_valid;
     th->max_counts_per_tick = d.max_counts_per_tick;
+    th->adc_fail_code = d.adc_fail_code;
+    th->stall_duty = d.stall_duty;
+    th->stall_ticks = d.stall_ticks;
+    th->slack_tension = d.slack_tension;
+    th->slack_excursion = d.slack_excursion;
+    th->stuck_counts = d.stuck_counts;
+    th->timeout_flexion = d.timeout_flexion;
+    th->timeout_loading = d.timeout_loading;
+    th->timeout_preload = d.timeout_preload;
+    th->timeout_release = d.timeout_release;
 }
 
 /* UniformTable.__call__ */
@@ -136,6 +146,11 @@ void psf_finger_reset(psf_finger_t *f)
     v->rigid_seen = false;
     v->t = 0.0f;
     v->x = 0.0f;
+    v->last_code = 0;
+    v->drove = 0u;
+    v->still = 0u;
+    v->same_moved = 0;
+    v->x_taut = 0.0f;
     /* through volatile pointers: compilers turn a plain zeroing loop into a memset (gcc) or __aeabi_memclr
      * (clang) call, which the freestanding core must not need whatever the flags (the nm -u gate in
      * tests/test_firmware_hardening.py); a reset is rare (init, STOP), so the stores' cost does not matter */
@@ -246,6 +261,17 @@ int psf_thresholds_check(const psf_thresholds_t *th)
     }
     if (th->max_counts_per_tick < 1) {
         return PSF_CFG_ENCODER_LIMIT;
+    }
+    /* the driving phases' supervision: the counters saturate at 2^30, above every accepted limit */
+    if ((th->adc_fail_code >= th->adc_min_valid && th->adc_fail_code <= th->adc_max_valid) ||
+        !(th->stall_duty > 0.0f && th->stall_duty <= 1.0f) || !finite_pos(th->slack_tension) ||
+        !finite_pos(th->slack_excursion) || th->stall_ticks < 1 || th->stall_ticks > PSF_STALL_TICKS_MAX ||
+        th->stuck_counts < 1 || th->stuck_counts > PSF_STUCK_COUNTS_MAX || th->timeout_flexion < 1 ||
+        th->timeout_flexion > PSF_DIST_PERSIST_MAX || th->timeout_loading < 1 ||
+        th->timeout_loading > PSF_DIST_PERSIST_MAX || th->timeout_preload < 1 ||
+        th->timeout_preload > PSF_DIST_PERSIST_MAX || th->timeout_release < 1 ||
+        th->timeout_release > PSF_DIST_PERSIST_MAX) {
+        return PSF_CFG_SUPERVISION;
     }
     return PSF_CFG_OK;
 }
@@ -363,6 +389,12 @@ static void enter(psf_finger_t *f, psf_state_t s, uint32_t tick)
 {
     f->state = s;
     f->phase_tick = tick;
+    if (s == PSF_PRELOAD) {
+        f->n = 0; /* its timeout's tick count (supervise) */
+    }
+    if (s == PSF_FREE_FLEXION || s == PSF_PRELOAD) {
+        f->x_taut = f->x; /* a flexing run starts: the slack rule measures from here */
+    }
     if (s == PSF_FREE_FLEXION || s == PSF_DISTAL_SEARCH || s == PSF_LOADING) {
         f->n = 0;
     }
@@ -551,6 +583,71 @@ static void stop(psf_finger_t *f, uint32_t tick, int32_t counts)
     f->last_counts = counts;
 }
 
+/* FingerStateMachine._supervise: the fault rules of the motor-driving phases (stall, slack, stuck ADC,
+ * timeouts), in its order, on the state after the commands and the pause; PSF_EV_NONE while none fires.
+ * dcount: counts since the previous sample (|dcount| <= max_counts_per_tick here); same_code: its code was
+ * this one. The counters saturate at N_SATURATE, above every limit they are compared with. */
+static psf_event_t supervise(psf_finger_t *f, float t, float x, int64_t dcount, bool same_code)
+{
+    const psf_thresholds_t *th = f->th;
+    const psf_state_t s = f->state;
+    bool flexing;
+    int32_t limit = -1;
+    if (!(s == PSF_FREE_FLEXION || s == PSF_CONTACT_CHECK || s == PSF_DISTAL_SEARCH || s == PSF_LOADING ||
+          s == PSF_PRELOAD || s == PSF_RELEASE)) {
+        f->still = 0u;
+        f->same_moved = 0;
+        return PSF_EV_NONE;
+    }
+    flexing = s != PSF_RELEASE;
+    /* the motor got a duty on the previous tick and the spool did not turn (RELEASE: the grasp layer's
+     * release_timeout owns a spool that will not pay out) */
+    if (flexing && (f->drove & 1u) != 0u && dcount == 0) {
+        if (f->still < 255u) {
+            f->still += 1u;
+        }
+    } else {
+        f->still = 0u;
+    }
+    if ((int32_t)f->still >= th->stall_ticks) {
+        return PSF_EV_FAULT_MOTOR_STALL;
+    }
+    if (flexing) {
+        const bool taut = t >= th->slack_tension;
+        if (taut) {
+            f->x_taut = x;
+        } else if (x - f->x_taut > th->slack_excursion) {
+            return PSF_EV_FAULT_TENDON_SLACK;
+        }
+        /* past the blank excursion only, as the contact search (the break-away plateau before it) */
+        if (same_code && taut && (f->drove & 2u) != 0u && x >= th->blank_excursion) {
+            const int64_t sum = (int64_t)f->same_moved + (dcount < 0 ? -dcount : dcount);
+            f->same_moved = (int16_t)((sum < 32767) ? sum : 32767);
+        } else {
+            f->same_moved = 0;
+        }
+        if ((int32_t)f->same_moved > th->stuck_counts) {
+            return PSF_EV_FAULT_ADC_STUCK;
+        }
+    }
+    if (s == PSF_FREE_FLEXION || s == PSF_DISTAL_SEARCH) {
+        limit = th->timeout_flexion;
+    } else if (s == PSF_LOADING) {
+        limit = th->timeout_loading;
+    } else if (s == PSF_PRELOAD) {
+        limit = th->timeout_preload;
+    } else if (s == PSF_RELEASE) {
+        limit = th->timeout_release;
+    }
+    if (limit >= 0 && f->n >= limit) { /* n: ticks the phase ran before this one; CONTACT_CHECK: no limit */
+        return PSF_EV_FAULT_TIMEOUT;
+    }
+    if ((s == PSF_PRELOAD || s == PSF_RELEASE) && f->n < N_SATURATE) {
+        f->n += 1; /* no ring pushes in these phases: their ticks are counted here */
+    }
+    return PSF_EV_NONE;
+}
+
 void psf_finger_step(psf_finger_t *f, int32_t code, int32_t counts, uint32_t tick, psf_command_t command,
                      bool pause, psf_tick_out_t *out)
 {
@@ -558,15 +655,22 @@ void psf_finger_step(psf_finger_t *f, int32_t code, int32_t counts, uint32_t tic
     psf_event_t fault = PSF_EV_NONE;
     psf_state_t s;
     float t, x, duty;
-    int64_t jump;
+    int64_t jump, dcount;
+    bool same_code;
 
     out->n_events = 0u;
+    /* this sample against the previous one, for the supervision of the driving phases (supervise) */
+    dcount = f->have_last ? (int64_t)counts - (int64_t)f->last_counts : 0;
+    same_code = f->have_last && code == (int32_t)f->last_code;
+    f->last_code = (int16_t)((code < -32768) ? -32768 : ((code > 32767) ? 32767 : code));
     /* ---- input validation (any state): faults switch the motor off */
     jump = (int64_t)counts - (int64_t)f->last_counts; /* 64-bit: no overflow for any pair of counts */
     if (jump < 0) {
         jump = -jump;
     }
-    if (code < th->adc_min_valid || code > th->adc_max_valid) {
+    if (code == th->adc_fail_code) { /* the HAL's failed read (sensor dropout): not a code at all */
+        fault = PSF_EV_FAULT_SENSOR_DROPOUT;
+    } else if (code < th->adc_min_valid || code > th->adc_max_valid) {
         fault = PSF_EV_FAULT_ADC_RANGE;
     } else if (f->have_last && (uint32_t)(tick - f->last_tick) != 1u) { /* UINT32_MAX -> 0 is no gap */
         fault = PSF_EV_FAULT_TICK_GAP;
@@ -581,6 +685,7 @@ void psf_finger_step(psf_finger_t *f, int32_t code, int32_t counts, uint32_t tic
         emit(out, tick, fault);
     }
     if (f->state == PSF_FAULT) {
+        f->drove = 0u;
         if (command == PSF_CMD_STOP) {
             stop(f, tick, counts);
         }
@@ -602,6 +707,9 @@ void psf_finger_step(psf_finger_t *f, int32_t code, int32_t counts, uint32_t tic
         return;
     }
     if (command == PSF_CMD_OPEN) {
+        if (f->state != PSF_RELEASE) {
+            f->n = 0; /* RELEASE's timeout counts from here */
+        }
         f->state = PSF_RELEASE;
     } else if (command == PSF_CMD_START && (f->state == PSF_IDLE || f->state == PSF_HOLD ||
                                             f->state == PSF_HALTED_SOFT || f->state == PSF_HALTED_UNSTABLE)) {
@@ -619,6 +727,15 @@ void psf_finger_step(psf_finger_t *f, int32_t code, int32_t counts, uint32_t tic
     } else if (!pause && f->state == PSF_PAUSED) {
         f->state = f->resume_state;
         emit(out, tick, PSF_EV_RESUMED);
+    }
+    fault = supervise(f, t, x, dcount, same_code);
+    if (fault != PSF_EV_NONE) { /* the driving phase's rules (issue 12): motor off at once */
+        f->state = PSF_FAULT;
+        f->drove = 0u;
+        emit(out, tick, fault);
+        out->duty = 0.0f;
+        out->state = f->state;
+        return;
     }
 
     s = f->state;
@@ -663,6 +780,8 @@ void psf_finger_step(psf_finger_t *f, int32_t code, int32_t counts, uint32_t tic
     default:
         break; /* motor off (the gearbox holds the spool) */
     }
+    f->drove = (uint8_t)((((duty < 0.0f) ? -duty : duty) >= th->stall_duty ? 1u : 0u) |
+                         (duty >= th->stall_duty ? 2u : 0u));
     out->duty = duty;
     out->state = f->state;
 }

@@ -25,6 +25,7 @@ static void copy_grasp_config(psf_grasp_config_t *d, const psf_grasp_config_t *s
     d->load_timeout = s->load_timeout;
     d->release_timeout = s->release_timeout;
     d->drop_count = s->drop_count;
+    d->stop_on_fault = s->stop_on_fault;
 }
 
 static void copy_est(psf_est_t *d, const psf_est_t *s)
@@ -325,7 +326,9 @@ static void host_command(psf_grasp_t *g, const psf_grasp_in_t *in, psf_command_t
         set_all(cmds, PSF_CMD_STOP);
         hand_event(out, in->tick, PSF_HEV_STOPPED, -1);
     } else if (c == PSF_HCMD_RELEASE) {
-        if (g->phase != PSF_PHASE_RELEASE) {
+        if (g->phase == PSF_PHASE_FAULT) { /* a faulted hand moves nothing before the host's STOP */
+            hand_event(out, in->tick, PSF_HEV_REJECTED, (int32_t)c);
+        } else if (g->phase != PSF_PHASE_RELEASE) {
             begin_release(g, in->tick, cmds);
         }
     } else if (c == PSF_HCMD_GRASP_POWER || c == PSF_HCMD_GRASP_TRIPOD) {
@@ -379,6 +382,23 @@ static void after_fingers(psf_grasp_t *g, const psf_grasp_in_t *in, psf_grasp_ou
     const psf_tick_out_t *f = out->hand.finger;
     int32_t i, remaining = 0, marked = 0, need;
     bool all;
+    if (g->cfg.stop_on_fault && g->phase != PSF_PHASE_IDLE && g->phase != PSF_PHASE_FAULT) {
+        /* issue 12: a faulted finger stops the grasp: this tick's duties and the CMC's are 0, the others get
+         * STOP (a faulted one stays FAULT, so that the host sees which and why until its STOP) */
+        for (i = 0; i < PSF_N_FINGERS && f[i].state != PSF_FAULT; ++i) {
+        }
+        if (i < PSF_N_FINGERS) {
+            int32_t j;
+            hand_event(out, tick, PSF_HEV_FAULT_STOP, i);
+            for (j = 0; j < PSF_N_FINGERS; ++j) {
+                out->hand.finger[j].duty = 0.0f;
+                g->pending[j] = (f[j].state == PSF_FAULT) ? PSF_CMD_NONE : PSF_CMD_STOP;
+            }
+            out->hand.cmc_duty = 0.0f;
+            enter_phase(g, PSF_PHASE_FAULT, tick);
+            return;
+        }
+    }
     if (g->phase == PSF_PHASE_CLOSE || g->phase == PSF_PHASE_LOAD || g->phase == PSF_PHASE_READY ||
         g->phase == PSF_PHASE_HOLDING) {
         for (i = 0; i < PSF_N_FINGERS; ++i) {
@@ -480,12 +500,12 @@ void psf_hand_grasp_step(psf_hand_t *h, const psf_grasp_in_t *in, psf_grasp_out_
         hin.command[i] = out->command[i];
     }
     hin.cmc_counts = in->cmc_counts;
-    if (g->phase == PSF_PHASE_IDLE || g->phase == PSF_PHASE_RELEASE) {
+    if (g->phase == PSF_PHASE_IDLE || g->phase == PSF_PHASE_RELEASE || g->phase == PSF_PHASE_FAULT) {
         hin.cmc_target = g->cfg.cmc_open_target;
     } else {
         hin.cmc_target = grasp_type_cfg(g)->cmc_target;
     }
-    hin.cmc_enable = g->phase != PSF_PHASE_IDLE;
+    hin.cmc_enable = g->phase != PSF_PHASE_IDLE && g->phase != PSF_PHASE_FAULT;
     psf_hand_step(h, &hin, &out->hand);
     after_fingers(g, in, out);
     out->phase = g->phase;
