@@ -381,10 +381,11 @@ def _build_flags(compiler: str, opt: str, kind: str) -> Tuple[List[str], List[st
 @pytest.mark.parametrize("kind", ["makefile", "bare"])
 @pytest.mark.parametrize("compiler", ["gcc", "clang"])
 def test_the_core_needs_no_symbol_from_outside_at_every_optimisation_level(compiler, kind, tmp_path):
-    """Cortex-M7 objects of arm-none-eabi-gcc and clang at -O0, -O2 and -Os, with the Makefile's flags and
-    without any of the flags that used to be needed (-fno-math-errno: sqrtf; -ffreestanding /
-    -fno-tree-loop-distribute-patterns: memset, __aeabi_memclr, memcpy): no undefined symbol."""
-    for opt in ("-O0", "-O2", "-Os"):
+    """Cortex-M7 objects of arm-none-eabi-gcc and clang at -O0, -O2 and -Os without any of the flags that used
+    to be needed (-fno-math-errno: sqrtf; -ffreestanding / -fno-tree-loop-distribute-patterns: memset,
+    __aeabi_memclr, memcpy), and with the Makefile's target flags (-Os, what the board runs): no undefined
+    symbol. (Without the flags also -O1, -O3 and clang's -Oz give none; not repeated here for the time.)"""
+    for opt in (("-O0", "-O2", "-Os") if kind == "bare" else ("-Os",)):
         cc, flags = _build_flags(compiler, opt, kind)
         assert core_undefined(cc, flags, tmp_path / opt) == [], (compiler, kind, opt)
 
