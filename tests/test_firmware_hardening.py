@@ -16,7 +16,7 @@ import pytest
 from firmware_port.fsm import FirmwareFingerStateMachine, FirmwareHandCoordinator
 from firmware_port.trace_io import Trace, est_vector, parse_driver_output, replay, write_binary
 from policies.coordinator import HAND_THRESHOLDS, HandCoordinator, HandEvent, load_grasp_trace, replay_grasp
-from policies.reference_tables import build_tables, cached_channel_tables
+from policies.reference_tables import build_tables
 from policies.state_machine import TICK_MOD, Command, Event, FingerStateMachine, State, Thresholds
 
 HERE = Path(__file__).resolve().parent
@@ -90,13 +90,14 @@ def test_the_first_sample_and_the_one_after_stop_need_no_previous_tick(impl):
 def test_the_hand_grasp_layer_across_the_wrap_matches_the_golden_model_bit_for_bit():
     """A recorded power grasp (HandGrasp-v0) with the wrap in its middle: C and Python agree on every
     output, and both equal the run from tick 0 with the tick numbers moved (the phase timeouts count
-    modularly)."""
+    modularly). The middle finger's tables on every channel (they give this stream the same phases as the
+    recorded unit's per-channel sets, whose profiles cost ~20 s to solve in a fresh test cache)."""
     path = GOLDEN / "hand" / "power_rigid.npz"
     tr = load_grasp_trace(path)
     with np.load(path) as z:
         cal = list(zip(z["cal_slope"].tolist(), z["cal_intercept"].tolist()))
-        mpc, orientation = float(z["metres_per_count"]), str(z["orientation"])
-    args = (cached_channel_tables(orientation), cal, mpc, HAND_THRESHOLDS)
+        mpc = float(z["metres_per_count"])
+    args = ([tables()] * 5, cal, mpc, HAND_THRESHOLDS)
     # ticks 3100-3899 of the recording: idle, GRASP_POWER at 3160, OPPOSED, ALL_CONTACT at 3487, READY at
     # 3813; the wrap falls at 3480, inside CLOSE (whose timeout then counts across it)
     seg = {k: tr[k][3100:3900] for k in ("codes", "counts", "cmc_counts", "command")}
@@ -259,11 +260,10 @@ def test_a_table_with_no_entries_or_a_negative_count_is_refused_before_any_looku
     from firmware_port.fsm import ffi
     ct.ptr.t_locked.v = ffi.NULL
     assert lib.psf_tables_check(ct.ptr) == lib.PSF_CFG_TABLE_SIZE
-    # the thumb IP's one-entry q2 table is a valid table (a constant)
-    thumb = cached_channel_tables("sideways")[4]
-    assert thumb.q2_free.values.size == 1
-    assert lib.psf_tables_check(CTables(thumb).ptr) == lib.PSF_CFG_OK
-    FingerStateMachine(thumb, *CAL, Thresholds())
+    # a one-entry table (the thumb IP's q2 is one: a constant) is a valid table
+    one = _table("q2_free", values=np.array([0.3], np.float32))
+    assert lib.psf_tables_check(CTables(one).ptr) == lib.PSF_CFG_OK
+    FingerStateMachine(one, *CAL, Thresholds())
 
 
 def test_a_refused_config_leaves_the_running_finger_as_it_was():
@@ -282,7 +282,7 @@ def test_a_refused_config_leaves_the_running_finger_as_it_was():
 
 
 def _hand_args():
-    return (cached_channel_tables("sideways"), [CAL[:2]] * 5, CAL[2])
+    return ([tables()] * 5, [CAL[:2]] * 5, CAL[2])
 
 
 @pytest.mark.parametrize("kw,name", [(dict(cmc_gain=0.0), "cmc_gain"), (dict(cmc_gain=NAN), "cmc_gain"),
@@ -298,14 +298,14 @@ def test_one_channels_bad_threshold_or_calibration_refuses_the_hand_in_both():
     ths = list(HAND_THRESHOLDS)
     ths[3] = Thresholds(duty_open=0.2)
     with pytest.raises(ValueError, match="duty_open"):
-        HandCoordinator(cached_channel_tables("sideways"), [CAL[:2]] * 5, CAL[2], tuple(ths))
+        HandCoordinator([tables()] * 5, [CAL[:2]] * 5, CAL[2], tuple(ths))
     with pytest.raises(ValueError, match="channel 3.*PSF_CFG_DUTY"):
-        FirmwareHandCoordinator(cached_channel_tables("sideways"), [CAL[:2]] * 5, CAL[2], tuple(ths))
+        FirmwareHandCoordinator([tables()] * 5, [CAL[:2]] * 5, CAL[2], tuple(ths))
     cals = [CAL[:2]] * 4 + [(0.066, NAN)]
     with pytest.raises(ValueError, match="calibration_intercept"):
-        HandCoordinator(cached_channel_tables("sideways"), cals, CAL[2])
+        HandCoordinator([tables()] * 5, cals, CAL[2])
     with pytest.raises(ValueError, match="PSF_CFG_CALIBRATION"):
-        FirmwareHandCoordinator(cached_channel_tables("sideways"), cals, CAL[2])
+        FirmwareHandCoordinator([tables()] * 5, cals, CAL[2])
 
 
 def test_the_grasp_config_rules_each_have_their_own_code():
