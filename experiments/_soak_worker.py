@@ -6,7 +6,9 @@ has run ``ticks`` physics ticks, resetting at every episode end. After every env
 
 * ``nan``: every observation element, the reward and every numeric value of ``info`` (the true state) finite;
 * ``space``: the observation inside ``observation_space``;
-* ``tendon_speed`` / ``arm_speed``: no joint rate above :mod:`experiments._soak_bounds`' bounds;
+* ``tendon_speed`` / ``arm_speed``: no joint rate above :mod:`experiments._soak_bounds`' bounds, at every
+  physics tick of the step (:class:`TickPeaks`: the hand envs step 20 ticks per env step, and a one-tick
+  spike at an end stop shows in none of the step's other ticks);
 * ``box``: every body's base inside the scene box;
 * ``sim_failure``: no step truncated by a simulator failure (the env then clips its observation, so the NaN
   check alone would not see it).
@@ -68,6 +70,39 @@ def _finite(x: Any) -> bool:
     return True
 
 
+class TickPeaks:
+    """The largest joint rates of every physics tick of a hand env's step (tendon joints (k,) and arm joints
+    (6,), |rad/s|), read after each tick's sense through the task's ``after_tick`` hook (the env calls it
+    once per tick after the bank has read the joints: ``bank.qd`` is that tick's). :meth:`take` returns the
+    maxima since the last call and starts over."""
+
+    def __init__(self, env) -> None:
+        u = env.unwrapped
+        self._u = u
+        self._tendon = np.zeros(0)
+        self._arm = np.zeros(0)
+        task = u.task
+        inner = task.after_tick
+
+        def after_tick() -> None:
+            inner()
+            qd = np.abs(u.hand.bank.qd[:, :2]).ravel()
+            arm = np.abs(u.arm.joint_velocities())
+            self._tendon = qd if self._tendon.size == 0 else np.maximum(self._tendon, qd)
+            self._arm = arm if self._arm.size == 0 else np.maximum(self._arm, arm)
+
+        task.after_tick = after_tick  # the task object persists over resets (the env rebuilds its scene)
+
+    def take(self):
+        """(tendon-joint rates (k,), arm-joint rates (6,)): the per-joint maxima since the last call [rad/s],
+        or None before the first tick."""
+        if self._tendon.size == 0:
+            return None
+        out = (self._tendon, self._arm)
+        self._tendon, self._arm = np.zeros(0), np.zeros(0)
+        return out
+
+
 class _Tally:
     """Violation counts per kind and the first few messages of each."""
 
@@ -82,7 +117,10 @@ class _Tally:
             self.examples[kind].append(message)
 
 
-def _check_step(env, obs, reward, info, bounds, tally: _Tally, where: str) -> None:
+def _check_step(env, obs, reward, info, bounds, tally: _Tally, where: str,
+                peaks: Optional[TickPeaks] = None) -> None:
+    """The checks after one env step (module docstring); ``peaks``: the step's per-tick joint-rate maxima
+    (hand envs), else the rates of the step's last tick."""
     if not (_finite(obs) and _finite(reward) and _finite(info)):
         bad = [k for k, v in info.items() if not _finite(v)]
         tally.add("nan", f"{where}: non-finite observation/reward/info (info keys {bad})")
@@ -92,6 +130,9 @@ def _check_step(env, obs, reward, info, bounds, tally: _Tally, where: str) -> No
     if reason.startswith("simulation diverged"):
         tally.add("sim_failure", f"{where}: {reason}")
     qd, arm, pos = truth(env)
+    per_tick = peaks.take() if peaks is not None else None
+    if per_tick is not None:
+        qd, arm = per_tick
     peak = float(np.max(np.abs(qd))) if qd.size else 0.0
     tally.peak["tendon_speed"] = max(tally.peak["tendon_speed"], peak)
     if not peak <= bounds.tendon_speed:
@@ -117,6 +158,7 @@ def soak_env(env_id: str, ticks: int, seed: int = 0, progress: Progress = None,
     name = short_name(env_id)
     bounds = soak_bounds(is_hand_env(env_id))
     drivers = {m: make_driver(env_id, m, seed + k) for k, m in enumerate(MODES)}
+    peaks = {m: TickPeaks(d.env) if is_hand_env(env_id) else None for m, d in drivers.items()}
     done = {m: 0 for m in MODES}
     episodes = {m: 0 for m in MODES}
     steps = {m: 0 for m in MODES}
@@ -132,6 +174,8 @@ def soak_env(env_id: str, ticks: int, seed: int = 0, progress: Progress = None,
         d = drivers[mode]
         obs, info = d.env.reset(seed=seed + 1000 * episodes[mode] + (0 if mode == "random" else 1))
         d.begin(obs)
+        if peaks[mode] is not None:
+            peaks[mode].take()  # the reset's ticks (none in a step) are not the first step's
         _check_step(d.env, obs, 0.0, info, bounds, tally, f"{mode} ep {episodes[mode]} reset")
         per = ticks_per_step(d.env)
         while True:
@@ -139,7 +183,8 @@ def soak_env(env_id: str, ticks: int, seed: int = 0, progress: Progress = None,
             d.observe(obs)
             done[mode] += per
             steps[mode] += 1
-            _check_step(d.env, obs, reward, info, bounds, tally, f"{mode} ep {episodes[mode]} tick {info['tick']}")
+            _check_step(d.env, obs, reward, info, bounds, tally, f"{mode} ep {episodes[mode]} tick {info['tick']}",
+                        peaks[mode])
             total = done["random"] + done["rule"]
             if total >= next_sample:
                 samples.append([total, rss_kib()])

@@ -8,7 +8,8 @@ Per env, in its own worker process (at most 2, ``nice``), so that the resident m
 (:mod:`experiments._soak_worker`): the checks after every env step (no NaN/inf in the observation, the reward
 or ``info``'s true state; the observation inside its space; no tendon-joint rate above ``3 v0 / r_min``, the
 motor's no-load tendon speed through the smallest moment arm of eq. (9) with a margin; no arm joint above its
-URDF velocity limit + 1 %; every body inside the scene box: :mod:`experiments._soak_bounds`), the RSS growth
+URDF velocity limit + 1 %, both at every physics tick of the step; every body inside the scene box:
+:mod:`experiments._soak_bounds`), the RSS growth
 after warm-up (target <= 5 %), then ``--cycles`` (500) make/reset/close cycles: PyBullet connections left
 open (target 0) and RSS growth over them (target <= 5 %).
 

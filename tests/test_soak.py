@@ -7,6 +7,7 @@ not asserted here."""
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -80,3 +81,90 @@ def test_cli_quick_writes_summary_and_report(tmp_path):
     assert r["cycles"]["cycles"] == 3 and r["ticks"]["rule"] >= 400
     assert json.loads((tmp_path / "summary.json").read_text())["quick"] is True
     assert "FingerGrasp-v0" in (tmp_path / "report.md").read_text()
+
+
+# ---------------------------------------------------------------- the two defects the full soak found (issue 12)
+
+def _replay(env_id: str, seed: int, until_tick: int, per_tick, stop=lambda u: False) -> None:
+    """The soak's rule-based driver on ``env_id`` from ``reset(seed)`` (the soak's episode seed), calling
+    ``per_tick(u)`` after every physics tick (the task's after_tick hook: the bank has read that tick) up to
+    ``until_tick`` or until ``stop(u)``."""
+    d = make_driver(env_id, "rule", seed)
+    obs, _ = d.env.reset(seed=seed)
+    d.begin(obs)
+    u = d.env.unwrapped
+    inner = u.task.after_tick
+
+    def after_tick() -> None:
+        inner()
+        per_tick(u)
+
+    u.task.after_tick = after_tick
+    try:
+        while u.tick < until_tick and not stop(u):
+            obs, _, term, trunc, _ = d.env.step(d.act(obs))
+            d.observe(obs)
+            assert not (term or trunc)
+    finally:
+        d.env.close()
+
+
+@pytest.mark.xfail(strict=True, reason="measured: 74 rad/s at tick 2563 (65 before the end-stop settings of "
+                   "envs.arm): Bullet makes a joint-limit row only once a joint is past its limit, so a phalanx the "
+                   "ERP has pushed out to exactly its stop meets the next tick's load without one; a smaller ERP "
+                   "(0.02) passes here but leaves the fingers 0.14 deg off their stops at rest (test_arm_robot)")
+def test_no_tendon_joint_outruns_the_motor_at_the_soak_s_thumb_ip_impact():
+    # HandGrasp-v0 seed 1001 (the soak's rule episode 1): at tick 2560 the thumb IP left its 10 deg stop
+    # for 6.3 deg at 65 rad/s, no contact on the hand (docs/design_notes.md, Reliability)
+    bound = soak_bounds(hand_env=True)
+    rates = []
+    _replay("TendonHand/HandGrasp-v0", 1001, 2700, lambda u: rates.append(float(np.abs(u.hand.bank.qd[:, :2]).max())))
+    assert len(rates) >= 2700
+    assert max(rates) <= bound.tendon_speed, (int(np.argmax(rates)), max(rates))
+
+
+def test_end_stops_hold_a_thumb_pressed_on_the_table():
+    # HandGrasp-v0 seed 1: the table presses the thumb pad (15-19 N) while its tendon flexes the IP at up to
+    # 76 N; with Bullet's split impulse a joint-limit penetration deeper than 0.04 rad had no correction at all
+    # and the IP's stop gave way by 33 deg. Now every tendon joint stays within 5 deg of its limits (the
+    # benches' bound for a state the hardware can reach: envs.finger_bench, simulator failure)
+    worst = []
+
+    def per_tick(u) -> None:
+        b = u.hand.bank
+        past = [max(lo - q, q - hi) for lims, qs in zip(b.limits, b.q[:, :2]) for (lo, hi), q in zip(lims, qs)]
+        worst.append(max(past))
+
+    _replay("TendonHand/HandGrasp-v0", 1, 5400, per_tick)
+    assert max(worst) <= math.radians(5.0), math.degrees(max(worst))
+
+
+def test_the_sweep_s_descent_stops_at_the_grasp_height_and_the_arm_within_its_limit():
+    # BlindGrasp-v0 seed 4001: the descent pressed the palm into the table with 170-960 N and the arm's
+    # wrist then reached 6.6 rad/s against its 3.14 rad/s (the soak). Now the palm stops at the grasp height
+    # (3 mm above the table): nothing but the hand's own weight may rest on the table, and no arm joint is
+    # ever faster than its URDF limit (+1 %, the soak's bound)
+    bound = soak_bounds(hand_env=True)
+    table_n, arm_ratio, stages = [], [], set()
+
+    def per_tick(u) -> None:
+        c = u.sim.client
+        pol = u.device_controller
+        stages.add(pol.stage.name)
+        arm_ratio.append(float(np.max(np.abs(u.arm.joint_velocities()) / np.asarray(bound.arm_speed))))
+        if pol.stage.name == "DESCEND":
+            table_n.append(sum(cp[9] for cp in c.getContactPoints(bodyA=u.arm.body, bodyB=u.task.table)))
+
+    _replay("TendonHand/BlindGrasp-v0", 4001, 12000, per_tick, stop=lambda u: u.device_controller.stage.name == "LIFT")
+    assert "DESCEND" in stages and "GRASP" in stages
+    assert max(arm_ratio) <= 1.0
+    assert max(table_n) <= 9.81 * _hand_mass(), max(table_n)
+
+
+def _hand_mass() -> float:
+    """The hand's mass [kg]: every inertial of hand.urdf (palm, phalanges, pads, thumb)."""
+    import xml.etree.ElementTree as ET
+
+    from hand_urdf import URDF_DIR
+    root = ET.parse(URDF_DIR / "hand.urdf").getroot()
+    return sum(float(m.get("value")) for m in root.iter("mass"))
