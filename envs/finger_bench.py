@@ -25,6 +25,9 @@ from .psf_module import check_routing_friction
 from .tendon_bank import BACKENDS, BankChannel, ChannelView, TendonBank
 
 
+_ACTION_SHAPE, _ACTION_NAMES = (1,), ("motor duty",)  # check_action's arguments, built once
+_step_simulation, _contact_points = pb.stepSimulation, pb.getContactPoints
+
 THUMB = "thumb"  # the ``finger`` name of the thumb IP channel
 # the thumb's grasps: one joint cannot make the adaptive (proximal then distal) grasp
 THUMB_GRASPS = ("distal_only",)
@@ -252,6 +255,7 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
                                sensor_noise=self.sensor_noise, routing_friction=self.routing_friction,
                                backend=self.backend)
         self.module = ChannelView(self.bank, 0)
+        self._bind_hot_path(sim, calibration)
         self._faults = make_injector(self.faults, hand)
         self._proximal_link = _NO_LINK if self.module.proximal_link is None else self.module.proximal_link
         self.object = None
@@ -273,6 +277,19 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
         self._pad_bounds = (-hand.pad.travel, 2.0 * hand.pad.travel)
         self._tension_bound = 2.0 * hand.sea.max_tension
 
+    def _bind_hot_path(self, sim: BulletSim, calibration: SeaCalibration) -> None:
+        """What :meth:`step` reads each 1 ms tick, bound once per scene (issue 12 item 7: the Python around
+        the physics was ~2/3 of a step): the pybullet client id, the bank's channel-0 rows (views of its
+        buffers, which it overwrites in place), the calibration's line and the encoder's scale."""
+        self._cid = sim.client._client
+        self._q_row = self.bank.q[0]  # (3,) view: [q1, q2, pad]
+        self._tension = self.bank.tension  # (1,)
+        self._duties = [0.0]  # the bank's duty list (one channel)
+        self._slope, self._intercept = calibration.slope, calibration.intercept
+        self._metres_per_count = self.bank.encoder.metres_per_count
+        self._raw = self.observation_mode == "raw"
+        self._distal_links = self.module.distal_links
+
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
         check_reset_options(options)  # none: an unknown key is an error, not silently ignored
@@ -292,17 +309,22 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
         if self.failure is not None:
             raise RuntimeError(f"the episode was truncated by a simulator failure ({self.failure}); call reset()")
         # the envs' one action rule (envs.options): shape (1,), real, finite, then clipped to [-1, 1]
-        duty = float(check_action(action, (1,), ("motor duty",))[0])
+        duty = float(check_action(action, _ACTION_SHAPE, _ACTION_NAMES)[0])
         self._actuate_channel(duty)
-        if self.object is not None:
-            self.object.actuate()
-        self.sim.step()
+        obj = self.object
+        soft = obj is not None and obj.contact is not None  # a rigid object's actuate/sense are no-ops
+        if soft:
+            obj.actuate()
+        # pybullet's function itself: BulletSim.step's client wrapper builds a partial per call
+        _step_simulation(physicsClientId=self._cid)
         self.tick += 1
-        if self.object is not None:
-            self.object.sense()
+        if soft:
+            obj.sense()
         obs = self._observation()
-        reason = self._divergence()
-        info = self._info()
+        # the channel's state, read once for the divergence check and the info (same floats as ChannelView's)
+        q, tension = self._q_row.tolist(), float(self._tension[0])
+        reason = self._divergence(q, tension)
+        info = self._info(q, tension)
         if reason is not None:
             self.failure = reason
             info["truncation_reason"] = reason
@@ -310,12 +332,18 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
                 0.0, False, True, info
         return obs, 0.0, False, False, info
 
-    def _divergence(self) -> Optional[str]:
-        """What left the reachable state this tick, or None (a few float comparisons per tick)."""
-        m = self.module
-        q1, q2, pad = m.q
-        if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(pad) and math.isfinite(m.tension)):
-            return f"simulation diverged at tick {self.tick}: non-finite state q={m.q}, tension={m.tension}"
+    def _divergence(self, q: Optional[list] = None, tension: Optional[float] = None) -> Optional[str]:
+        """What left the reachable state this tick, or None (a few float comparisons per tick).
+
+        ``q`` ([q1, q2, pad]: rad, rad, m) and ``tension`` [N]: the channel's state if the caller has read it
+        (``module.q``, ``module.tension``), else read here."""
+        if q is None:
+            q = self._q_row.tolist()
+        if tension is None:
+            tension = float(self._tension[0])
+        q1, q2, pad = q
+        if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(pad) and math.isfinite(tension)):
+            return f"simulation diverged at tick {self.tick}: non-finite state q={q}, tension={tension}"
         (lo1, hi1), (lo2, hi2) = self._joint_bounds
         if not (lo1 <= q1 <= hi1 and lo2 <= q2 <= hi2):
             if self.is_thumb:
@@ -326,48 +354,64 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
         if not self._pad_bounds[0] <= pad <= self._pad_bounds[1]:
             return (f"simulation diverged at tick {self.tick}: pad compression {pad * 1e3:.3f} mm outside "
                     f"[-travel, 2 travel] = [{self._pad_bounds[0] * 1e3:.2f}, {self._pad_bounds[1] * 1e3:.2f}] mm")
-        if m.tension > self._tension_bound:
-            return (f"simulation diverged at tick {self.tick}: tension {m.tension:.1f} N above twice the SEA's "
+        if tension > self._tension_bound:
+            return (f"simulation diverged at tick {self.tick}: tension {tension:.1f} N above twice the SEA's "
                     f"block limit ({self._tension_bound:.1f} N)")
         return None
 
     def _observation(self) -> np.ndarray:
-        m = self.module
         code, count = self._sense_channel()
         self._code, self._count = code, count
-        if self.observation_mode == "raw":
+        if self._raw:
             return np.array([code, count], dtype=np.float32)
-        return np.array([m.measured_tension(code), m.measured_excursion(count)], dtype=np.float32)
+        # eq. (3) and the encoder's scale: SeaCalibration.tension and Encoder.excursion, inlined (same operations)
+        return np.array([self._slope * code + self._intercept, count * self._metres_per_count], dtype=np.float32)
 
     def _contacts(self) -> Tuple[float, float]:
         if self.object is None:
             return 0.0, 0.0
-        m = self.module
-        # the thumb asks for a link no body has: its proximal force is 0 by construction
-        return self.object.contact_forces(self.finger_body, self._proximal_link, m.distal_links)
+        obj = self.object
+        if obj.contact is not None:  # soft: the contact model's own forces
+            # the thumb asks for a link no body has: its proximal force is 0 by construction
+            return obj.contact_forces(self.finger_body, self._proximal_link, self._distal_links)
+        # rigid: CylinderObject.contact_forces' sum (same points, same order), with pybullet's function itself
+        # instead of the client wrapper, which builds a partial per call (~4 us of a ~13 us read)
+        prox = dist = 0.0
+        proximal, distal = self._proximal_link, self._distal_links
+        for cp in _contact_points(bodyA=self.finger_body, bodyB=obj.body, physicsClientId=self._cid):
+            if cp[3] == proximal:
+                prox += cp[9]
+            elif cp[3] in distal:
+                dist += cp[9]
+        return prox, dist
 
-    def _info(self) -> Dict[str, Any]:
-        m = self.module
+    def _info(self, q: Optional[list] = None, tension: Optional[float] = None) -> Dict[str, Any]:
+        """The ground truth (class docstring's **info**); ``q``, ``tension`` as :meth:`_divergence`."""
+        if q is None:
+            q = self._q_row.tolist()
+        if tension is None:
+            tension = float(self._tension[0])
+        bank = self.bank
         prox, dist = self._contacts()
         info = {
             "tick": self.tick,
-            "q_mcp": m.q[0],
-            "q_pip": m.q[1],
-            "tension": m.tension,
-            "tension_spring": m.elastic_tension,
-            "excursion": m.motor.excursion,
-            "tendon_length": m.tendon_length,
+            "q_mcp": q[0],
+            "q_pip": q[1],
+            "tension": tension,
+            "tension_spring": float(bank.elastic_tension[0]),
+            "excursion": float(bank.excursion[0]),
+            "tendon_length": float(bank.tendon_length[0]),
             "adc_code": self._code,
             "encoder_count": self._count,
             "contact_proximal": prox > 0.0,
             "contact_distal": dist > 0.0,
             "force_proximal": prox,
             "force_distal": dist,
-            "pad_compression": m.q[2],
+            "pad_compression": q[2],
             "object_deformation": self.object.deformation if self.object is not None else 0.0,
         }
         if self.is_thumb:
-            info["q_ip"] = m.q[0]
+            info["q_ip"] = q[0]
         if self._faults is not None:
             info["device_tick"] = self.device_tick
             info["faults"] = self._faults.active(self.tick)
@@ -376,11 +420,13 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
     def _actuate_channel(self, duty: float) -> None:
         """The channel's duty for the coming tick, with the plant faults (envs.faults) around the motor step."""
         f = self._faults
+        duties = self._duties
+        duties[0] = duty  # ChannelView.actuate's list, without its call: the one channel's duty
         if f is None:
-            self.module.actuate(duty)
+            self.bank.actuate(duties)
             return
         f.before_actuate(self.tick + 1, self.bank)
-        self.module.actuate(duty)
+        self.bank.actuate(duties)
         f.after_actuate(self.tick + 1, self.bank)
 
     def _sense_channel(self) -> Tuple[int, int]:

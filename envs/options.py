@@ -45,11 +45,25 @@ def check_flag(param: str, value: object) -> bool:
     return bool(value)
 
 
+# the action dtypes of the fast path: what the envs' Box spaces and SB3/numpy policies produce
+_FAST_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+
+
 def check_action(action: Any, shape: Tuple[int, ...], names: Sequence[str]) -> np.ndarray:
     """The action as a float64 array of ``shape``, clipped to [-1, 1] (module docstring's rule).
 
     ``names`` (one per element, flat order) name the offending element in the ``ValueError``.
     """
+    if type(action) is np.ndarray and action.shape == shape and action.dtype in _FAST_DTYPES and len(shape) == 1:
+        # fast path (every env's step, each tick of FingerBench's 1 kHz loop): a flat real array already in
+        # [-1, 1] is its float64 copy, the value np.clip returns (-0.0 kept); NaN, inf or an element out of
+        # range fails the comparison and takes the general path below, with its clip and its errors
+        a = action.astype(np.float64)
+        for x in a.tolist():
+            if not -1.0 <= x <= 1.0:
+                break
+        else:
+            return a
     expected = f"an array of shape {shape} ({', '.join(names)})"
     if action is None:
         raise ValueError(f"action must be {expected}, got None")
