@@ -22,6 +22,8 @@ import numpy as np
 import pybullet as pb
 from pybullet_utils import bullet_client
 
+_step_simulation = pb.stepSimulation  # bound once: BulletSim.step runs every 1 ms tick
+
 
 @contextlib.contextmanager
 def _quiet_stdout() -> Iterator[None]:
@@ -110,7 +112,9 @@ class BulletSim(OwnsBulletSim):
         self.client.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0)
 
     def step(self) -> None:
-        self.client.stepSimulation()
+        """One physics tick of ``dt`` [s]: pybullet's function itself with the client's id (the client
+        wrapper's ``__getattr__`` builds a partial at every call: ~2 us of each 1 kHz tick, issue 12 item 7)."""
+        _step_simulation(physicsClientId=self.client._client)
 
     def render(self, target: Sequence[float], distance: float, yaw: float, pitch: float,
                up_axis: int = 2, width: int = 480, height: int = 360) -> np.ndarray:

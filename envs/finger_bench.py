@@ -26,7 +26,7 @@ from .tendon_bank import BACKENDS, BankChannel, ChannelView, TendonBank
 
 
 _ACTION_SHAPE, _ACTION_NAMES = (1,), ("motor duty",)  # check_action's arguments, built once
-_step_simulation, _contact_points = pb.stepSimulation, pb.getContactPoints
+_contact_points = pb.getContactPoints  # bound once: the rigid object's contact read, each tick
 
 THUMB = "thumb"  # the ``finger`` name of the thumb IP channel
 # the thumb's grasps: one joint cannot make the adaptive (proximal then distal) grasp
@@ -284,7 +284,6 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
         self._cid = sim.client._client
         self._q_row = self.bank.q[0]  # (3,) view: [q1, q2, pad]
         self._tension = self.bank.tension  # (1,)
-        self._duties = [0.0]  # the bank's duty list (one channel)
         self._slope, self._intercept = calibration.slope, calibration.intercept
         self._metres_per_count = self.bank.encoder.metres_per_count
         self._raw = self.observation_mode == "raw"
@@ -315,8 +314,7 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
         soft = obj is not None and obj.contact is not None  # a rigid object's actuate/sense are no-ops
         if soft:
             obj.actuate()
-        # pybullet's function itself: BulletSim.step's client wrapper builds a partial per call
-        _step_simulation(physicsClientId=self._cid)
+        self.sim.step()
         self.tick += 1
         if soft:
             obj.sense()
@@ -420,13 +418,11 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
     def _actuate_channel(self, duty: float) -> None:
         """The channel's duty for the coming tick, with the plant faults (envs.faults) around the motor step."""
         f = self._faults
-        duties = self._duties
-        duties[0] = duty  # ChannelView.actuate's list, without its call: the one channel's duty
         if f is None:
-            self.bank.actuate(duties)
+            self.module.actuate(duty)
             return
         f.before_actuate(self.tick + 1, self.bank)
-        self.bank.actuate(duties)
+        self.module.actuate(duty)
         f.after_actuate(self.tick + 1, self.bank)
 
     def _sense_channel(self) -> Tuple[int, int]:
