@@ -26,6 +26,7 @@ from .tendon_bank import BACKENDS, BankChannel, ChannelView, TendonBank
 
 
 _ACTION_SHAPE, _ACTION_NAMES = (1,), ("motor duty",)  # check_action's arguments, built once
+_FAST_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))  # the Box's and numpy/SB3 policies' action dtypes
 _contact_points = pb.getContactPoints  # bound once: the rigid object's contact read, each tick
 
 THUMB = "thumb"  # the ``finger`` name of the thumb IP channel
@@ -35,6 +36,18 @@ THUMB_GRASPS = ("distal_only",)
 # spring preload is ThumbParams.ip_preload_deg); any other is refused rather than silently ignored
 THUMB_PRELOADS = ("late_pip",)
 _NO_LINK = -2  # a link index no PyBullet body has (the base is -1): the thumb's absent proximal phalanx
+
+
+def _duty(action: Any) -> float:
+    """``float(check_action(action, (1,), ("motor duty",))[0])``: the duty [-1, 1] of a (1,) action, a Python
+    float. A float32/float64 ndarray already in [-1, 1] is read with ``item()`` (float32 -> float is exact, the
+    value astype(float64) gives); anything else (NaN, inf, out of range, another type) takes check_action's
+    path, its clip and its errors."""
+    if type(action) is np.ndarray and action.shape == _ACTION_SHAPE and action.dtype in _FAST_DTYPES:
+        x = action.item()
+        if -1.0 <= x <= 1.0:
+            return x
+    return float(check_action(action, _ACTION_SHAPE, _ACTION_NAMES)[0])
 
 
 def calibrate_on_load_cell(hand: HandParams, rng: np.random.Generator, points: int = 200,
@@ -308,7 +321,7 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
         if self.failure is not None:
             raise RuntimeError(f"the episode was truncated by a simulator failure ({self.failure}); call reset()")
         # the envs' one action rule (envs.options): shape (1,), real, finite, then clipped to [-1, 1]
-        duty = float(check_action(action, _ACTION_SHAPE, _ACTION_NAMES)[0])
+        duty = _duty(action)
         self._actuate_channel(duty)
         obj = self.object
         soft = obj is not None and obj.contact is not None  # a rigid object's actuate/sense are no-ops
@@ -320,7 +333,7 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
             obj.sense()
         obs = self._observation()
         # the channel's state, read once for the divergence check and the info (same floats as ChannelView's)
-        q, tension = self._q_row.tolist(), float(self._tension[0])
+        q, tension = self._q_row.tolist(), self._tension.item(0)
         reason = self._divergence(q, tension)
         info = self._info(q, tension)
         if reason is not None:
@@ -338,7 +351,7 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
         if q is None:
             q = self._q_row.tolist()
         if tension is None:
-            tension = float(self._tension[0])
+            tension = self._tension.item(0)
         q1, q2, pad = q
         if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(pad) and math.isfinite(tension)):
             return f"simulation diverged at tick {self.tick}: non-finite state q={q}, tension={tension}"
@@ -388,7 +401,7 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
         if q is None:
             q = self._q_row.tolist()
         if tension is None:
-            tension = float(self._tension[0])
+            tension = self._tension.item(0)
         bank = self.bank
         prox, dist = self._contacts()
         info = {
@@ -396,9 +409,9 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
             "q_mcp": q[0],
             "q_pip": q[1],
             "tension": tension,
-            "tension_spring": float(bank.elastic_tension[0]),
-            "excursion": float(bank.excursion[0]),
-            "tendon_length": float(bank.tendon_length[0]),
+            "tension_spring": bank.elastic_tension.item(0),  # Python floats, as float(a[0])
+            "excursion": bank.excursion.item(0),
+            "tendon_length": bank.tendon_length.item(0),
             "adc_code": self._code,
             "encoder_count": self._count,
             "contact_proximal": prox > 0.0,
@@ -431,7 +444,7 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
         self.device_tick = self.tick
         if self._faults is not None:
             self.device_tick = self._faults.readings(self.tick, codes, counts, self.bank.excursion)
-        return int(codes[0]), int(counts[0])
+        return codes.item(0), counts.item(0)  # Python ints, as int(codes[0]) without the numpy scalar
 
     def apply_fingertip_force(self, force: float) -> None:
         """Push on the fingertip for the next step only [N], normal to the distal phalanx's palmar face.
