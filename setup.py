@@ -13,7 +13,7 @@ setup(
     version="0.1.0",
     description="PyBullet + Gymnasium simulation of an underactuated hand with tendon-based proprioception",
     python_requires=">=3.11",
-    packages=["hand_urdf", "envs", "policies", "firmware_port", "experiments"],
+    packages=["hand_urdf", "envs", "policies", "firmware_port", "firmware_port.board", "experiments"],
     # data the code reads at run time: the URDFs, the object library and measured tables, the shipped models
     package_data={"hand_urdf": ["urdf/*.urdf"], "experiments": ["paper_figures.json"], "envs": ["*.json"],
                   "policies": ["models/*/*"]},

@@ -10,6 +10,13 @@ command -v valgrind >/dev/null || missing="$missing valgrind"
 command -v clang >/dev/null || missing="$missing clang"
 command -v qemu-system-arm >/dev/null || missing="$missing qemu-system-arm"
 if [ -n "$missing" ]; then apt-get update && apt-get install -y --no-install-recommends $missing; fi
+# libFuzzer's runtime is only a Recommends of clang's Debian packages: install it when a fuzzer does not link
+probe="$(mktemp -d)"
+echo 'int LLVMFuzzerTestOneInput(const unsigned char *d, unsigned long n) { (void)d; (void)n; return 0; }' \
+    > "$probe/f.c"
+clang -fsanitize=fuzzer "$probe/f.c" -o "$probe/f" 2>/dev/null || {
+    v="$(clang -dumpversion | cut -d. -f1)"; apt-get update && apt-get install -y --no-install-recommends "libclang-rt-$v-dev"; }
+rm -rf "$probe"
 make -s -C firmware_port target BUILD="$(mktemp -d)"
 # the optional Ray extra (tests/test_backend.py's Ray test), installed when missing or not at setup.py's pin
 python - <<'EOF' 2>/dev/null || python -m pip install --quiet --no-build-isolation -e ".[ray]"
