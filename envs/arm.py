@@ -39,25 +39,9 @@ links (link4, link5, link6), the flange and the wrist adapter do collide with ot
 same body never collide unless ``self_collision=True``; then the pairs that touch or overlap at the
 mount are disabled (:data:`MOUNT_PAIRS`).
 
-Physics settings for the arm and hand (:func:`configure_physics`): 20 solver iterations (10 let the finger
-joints pass their limits, earlier measurements in issue 9), every iteration run (``solverResidualThreshold``
-1e-9), and the end stops' settings below.
-
-**End stops** (the tendon joints' URDF limits; issue 12's soak). Bullet's joint limit
-(``btMultiBodyJointLimitConstraint``) makes a constraint row only once a joint is *past* its limit, pushes it
-back with the non-contact ERP, and, with split impulse on, gives a penetration deeper than 0.04 rad no
-position correction at all (the multibody solver ignores the split part). Measured on the soak's episodes
-with Bullet's defaults (ERP 0.2, split impulse, residual 1e-4): a phalanx pressed onto its stop by a contact
-or by the other joint's tendon torque is pushed out by the ERP to exactly its limit, the next tick has no
-row, and the load throws it 1-4 deg past the stop in one tick (29-65 rad/s; the joint then creeps back and
-the cycle repeats every ~25 ticks); under a sustained load (the thumb pressed on the table with the tendon at
-76 N) the stop gave way by 33 deg. And Bullet clamps every joint velocity to 100 rad/s after *each* row's
-impulse is written back, so two rows with large opposite impulses leave a spurious velocity (the thumb IP's
-65 rad/s at HandGrasp seed 1001 tick 2560 vanishes when the clamp is lifted). So: split impulse off (every
-penetration is corrected), a smaller limit ERP (:data:`LIMIT_ERP`, 0.1: the push-out that drives the cycle
-scales with it, the stops' accuracy at rest with its inverse), and the clamp lifted to
-:data:`MAX_JOINT_VELOCITY` (far above any rate the hand or the arm can reach, so it never acts). Contacts
-keep Bullet's contact ERP. What remains is in docs/design_notes.md (Reliability).
+Physics settings for the arm and hand (:func:`configure_physics`): 20 solver iterations and
+``solverResidualThreshold`` 1e-4 (10 iterations let the finger joints pass their limits, earlier
+measurements in issue 9).
 
 Hot path: pybullet's module functions are bound once with ``physicsClientId`` (BulletClient's
 ``__getattr__`` builds a wrapper per call).
@@ -98,13 +82,7 @@ CARTESIAN_MARGIN = 0.97
 ANGULAR_MARGIN = 0.90
 JOINT_MARGIN = 0.99
 SOLVER_ITERATIONS = 20
-SOLVER_RESIDUAL = 1e-9  # every iteration runs (1e-4 stopped early and left the stops drifting)
-# non-contact ERP: the joint limits' push-out per tick (Bullet's default 0.2; module docstring). The push-out
-# drives the stop's limit cycle, and the ERP sets how close to its stop a pressed joint rests: 0.1 is the
-# smallest round value with which the fingers are back on their stops within 0.05 deg once the arm has
-# stopped (tests/test_arm_robot.py; measured 0.14 deg at 0.02, 0.055 deg at 0.05)
-LIMIT_ERP = 0.1
-MAX_JOINT_VELOCITY = 1.0e4  # rad/s: Bullet's per-row velocity clamp (default 100) lifted out of reach
+SOLVER_RESIDUAL = 1e-4
 
 # links that never take part in a contact: far from the table and the objects in every task pose
 NO_CONTACT_LINKS = ("link0", "link1", "link2", "link3")
@@ -118,11 +96,9 @@ REST_POSE = (0.3, 0.0, 2.2, 0.9, -1.2, 0.0)
 
 
 def configure_physics(sim: BulletSim, solver_iterations: int = SOLVER_ITERATIONS,
-                      residual: float = SOLVER_RESIDUAL, limit_erp: float = LIMIT_ERP) -> None:
-    """Solver settings measured for the hand on the arm (module docstring, "End stops"): iterations, the
-    residual that ends them early, the non-contact ERP of the joint limits, split impulse off."""
-    sim.client.setPhysicsEngineParameter(numSolverIterations=solver_iterations, solverResidualThreshold=residual,
-                                         erp=limit_erp, useSplitImpulse=0)
+                      residual: float = SOLVER_RESIDUAL) -> None:
+    """Solver settings measured for the hand on the arm (module docstring)."""
+    sim.client.setPhysicsEngineParameter(numSolverIterations=solver_iterations, solverResidualThreshold=residual)
 
 
 # ------------------------------------------------------------------------------------------ rotations
@@ -223,9 +199,6 @@ class Arm:
                                 baseOrientation=list(base_orientation), useFixedBase=True, flags=flags,
                                 physicsClientId=cid)
         b = self.body
-        # Bullet's 100 rad/s clamp, applied after each constraint row's write-back, out of reach (module
-        # docstring, "End stops"): the joint servo and the tendons set the rates, not the clamp
-        pb.changeDynamics(b, -1, maxJointVelocity=MAX_JOINT_VELOCITY, physicsClientId=cid)
         # bound once: the hot path makes no wrapper lookups
         self._get_joint_states = functools.partial(pb.getJointStates, b, physicsClientId=cid)
         self._get_link_state = functools.partial(pb.getLinkState, b, physicsClientId=cid)

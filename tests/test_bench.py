@@ -22,6 +22,7 @@ def summary(tmp_path_factory) -> dict:
     out = tmp_path_factory.mktemp("bench")
     s = run_quick("bench", out)
     report = (out / "bench" / "report.md").read_text()
+    assert s["experiment"] == "bench" and s["quick"] is True
     for title in ("HandGrasp", "Physics, tendon layer", "Hot path", "Profile solve", "Firmware", "SubprocVecEnv"):
         assert title in report, title
     return s

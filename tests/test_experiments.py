@@ -16,7 +16,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-EXPERIMENTS = ("free_flexion", "bench", "soft_model_choice", "sea_cyclic", "sea_damping", "routing_search")
+# the bench has its own module (tests/test_bench.py), which runs its --quick once and checks its files and keys
+EXPERIMENTS = ("free_flexion", "soft_model_choice", "sea_cyclic", "sea_damping", "routing_search")
 PNG = {"free_flexion": "free_flexion.png", "sea_cyclic": "sea_cyclic.png", "sea_damping": "sea_damping.png"}
 
 
@@ -82,13 +83,6 @@ def test_sea_cyclic_quick_errors_within_paper_bounds(out_root):
     assert s["cycles"] == 2000
     assert s["first_two_cycles_peak_error_N"] < 0.9
     assert s["max_mean_error_N"] < 1.0
-
-
-def test_bench_reports_positive_step_rates(out_root):
-    s = summary("bench", out_root)
-    rates = s["steps_per_s"]
-    assert set(rates) >= {"env", "layer", "bare_static", "bare_in_situ"}
-    assert all(v > 0 for v in rates.values())
 
 
 def test_sea_damping_default_lags_at_most_1N_and_rings_inside_the_blanking(out_root):
