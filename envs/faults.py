@@ -46,7 +46,7 @@ What the firmware makes of each (policies.state_machine, the C core alike; bound
 full duty in a flexing phase): saturated ADC -> FAULT_ADC_RANGE, dropout -> FAULT_SENSOR_DROPOUT, glitch or
 jump (beyond max_counts_per_tick) -> FAULT_ENCODER_JUMP, overrun -> FAULT_TICK_GAP, all on the tick read;
 slack and snap -> FAULT_TENDON_SLACK within 50 ticks (from free-flexion tension); stuck ADC -> FAULT_ADC_STUCK
-within 50 (past the blank excursion); stall -> FAULT_MOTOR_STALL within 121 (Thresholds.stall_ticks + 1).
+within 50 (past the blank excursion); stall -> FAULT_MOTOR_STALL within 41 (Thresholds.stall_ticks + 1).
 
 The plant faults change the tendon bank's motor state between ticks (:func:`_motor_state`: the same two
 attributes, ``excursion`` [m] and ``speed`` [m/s], on either backend), so the physics (tension, joint torques,

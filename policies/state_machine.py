@@ -162,10 +162,9 @@ class Thresholds:
     # from rest the first count comes within 4 ticks (the 10 ms lag). Measured: at most 2 ticks without a count,
     # except a free finger's closure on its own RoM, where the motor does stall (the issue's "drives forever")
     stall_duty: float = 0.1  # 3x the 3 % dead band
-    # 120, not the ~20 the bench would allow: tests/test_state_machine_synthetic.py's RMSE streams hold the
-    # excursion still at full duty for up to 110 ticks (the residual must stay constant): a longer window keeps
-    # them (the fault comes 120-121 ticks after the spool stops, 71 past issue 12's 50-tick target)
-    stall_ticks: int = 120
+    # 40: ten times the 4-tick lag to the first count from rest and 20x the longest measured gap, so the fault
+    # comes 40-41 ticks after the spool stops (issue 12: within 50)
+    stall_ticks: int = 40
     # slack (flexing phases): the excursion grows by more than slack_excursion since the tension last read
     # >= slack_tension. A slack tendon reads 0 N (+-0.03 N of ADC noise); 0.3 N, 4.5 codes, keeps a tension that
     # merely dips (tests/test_coordinator.py's random streams scale it by 0.1 while flexing) from reading slack.

@@ -6,8 +6,7 @@ grasp (GraspConfig.stop_on_fault) on HandGrasp; the phase timeouts fire at their
 Bounds (policies.state_machine.Thresholds derives each): a bad reading (saturated ADC, dropout, encoder glitch or
 jump, tick overrun) faults on the tick it is read; a slack or snapped tendon within 50 ticks at full duty from
 free-flexion tension (the block's 7.7 ms relaxation below 0.3 N, then 0.7 mm at <= 28.9 mm/s); a stuck ADC within
-50 (<= 41 derived: 210 counts at >= 5.1 counts/tick); a stalled motor within stall_ticks + 1 = 121 (issue 12's 50 is
-not met: the synthetic RMSE tests hold the excursion still at full duty for 110 ticks).
+50 (<= 41 derived: 210 counts at >= 5.1 counts/tick); a stalled motor within stall_ticks + 1 = 41.
 """
 
 from __future__ import annotations
@@ -43,6 +42,10 @@ EXPECT: Dict[str, Tuple[Event, int]] = {
     "sensor_dropout": (Event.FAULT_SENSOR_DROPOUT, 0),
     "tick_overrun": (Event.FAULT_TICK_GAP, 0),
 }
+
+
+def test_every_fault_s_bound_is_within_issue_12_s_50_ticks():
+    assert all(bound <= 50 for _, bound in EXPECT.values()), EXPECT
 
 
 @functools.lru_cache(maxsize=None)

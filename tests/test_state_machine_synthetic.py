@@ -30,7 +30,7 @@ from hand_urdf.tendon import l_pip
 from policies.finger_model import CACHE_ENV
 from policies.pip_inverse import PipInverse
 from policies.reference_tables import FingerTables, build_tables
-from policies.state_machine import RING, Command, Event, FingerStateMachine, State, Thresholds
+from policies.state_machine import RING, STALL_TICKS_MAX, Command, Event, FingerStateMachine, State, Thresholds
 
 CAL = SeaCalibration.nominal(DEFAULT_HAND.sea, DEFAULT_HAND.sensor)
 MPC = DEFAULT_HAND.motor.excursion_per_count
@@ -422,6 +422,11 @@ def step_stream(amp_codes: int, x_hold: float = 5.0e-3, n_after: int = 150) -> S
 
 
 STEP_START = tick_of(5.0e-3) + 1 + 60  # first tick on the step
+# step_stream stops the spool while the duty stays full (an idealised wall: the excursion is held constant so that
+# the residual's RMSE is known exactly). A spool that does not turn under full duty is a stall, which the
+# supervision faults after stall_ticks (40); the longest window the firmware allows keeps it out of the 210-tick
+# streams, so these tests see the R_prox detector alone
+STILL_SPOOL = Thresholds(stall_ticks=STALL_TICKS_MAX)
 
 
 def step_rmse(amp_codes: int, h: int = Thresholds().window - 1) -> float:
@@ -451,7 +456,7 @@ def test_step_rmse_is_known_exactly(amp):
 
 @pytest.mark.parametrize("amp,fires", [(ABOVE, True), (BELOW, False)], ids=["rmse_0.457N", "rmse_0.392N"])
 def test_contact_triggers_only_when_rmse_exceeds_r_prox(amp, fires):
-    run = drive(step_stream(amp), stop_at_terminal=False)
+    run = drive(step_stream(amp), STILL_SPOOL, stop_at_terminal=False)
     crossings = run.ticks(Event.CONTACT_CROSSING)
     assert bool(crossings) is fires
     if fires:
@@ -465,7 +470,7 @@ def test_contact_triggers_only_when_rmse_exceeds_r_prox(amp, fires):
 @pytest.mark.parametrize("factor,fires", [(1.0 - 1e-4, True), (1.0 + 1e-4, False)], ids=["r_below", "r_above"])
 def test_rmse_comparison_is_strict_at_a_custom_r_prox(factor, fires):
     """R_prox set 0.01 % either side of a 5-LSB step's peak RMSE: only the lower threshold is exceeded."""
-    th = Thresholds(r_prox=step_rmse(5) * factor)
+    th = Thresholds(r_prox=step_rmse(5) * factor, stall_ticks=STALL_TICKS_MAX)  # STILL_SPOOL's window
     run = drive(step_stream(5), th, stop_at_terminal=False)
     assert run.ticks(Event.CONTACT_CROSSING) == ([STEP_START + th.window - 2] if fires else [])
 
@@ -474,10 +479,10 @@ def test_no_contact_search_before_the_blank_excursion():
     """A large step before the blank excursion (the finger leaving its stops) is ignored."""
     blank = Thresholds().blank_excursion
     s = step_stream(20, x_hold=blank - 1.0e-3)
-    run = drive(s, stop_at_terminal=False)
+    run = drive(s, STILL_SPOOL, stop_at_terminal=False)
     assert Event.CONTACT_CROSSING not in run.kinds()
     s = step_stream(20, x_hold=blank + 0.5e-3)
-    assert Event.CONTACT_CROSSING in drive(s, stop_at_terminal=False).kinds()
+    assert Event.CONTACT_CROSSING in drive(s, STILL_SPOOL, stop_at_terminal=False).kinds()
 
 
 # ----------------------------------------------------------------------------- commands
@@ -729,14 +734,25 @@ def test_garbage_inputs_never_raise_and_keep_the_duty_in_range(steps, tick0):
             assert duty == 0.0
 
 
+# the lowest code that reads above the supervision's slack level: below it, a reeling spool is a slack tendon
+TAUT_CODE = code_of(Thresholds().slack_tension) + 1
+
+
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(st.tuples(st.integers(1, 2046), st.integers(0, 40), st.booleans()), min_size=1, max_size=400))
+@given(st.lists(st.tuples(st.integers(TAUT_CODE, 2046), st.integers(1, 40), st.booleans()), min_size=1, max_size=400))
 def test_plausible_random_streams_never_raise_and_keep_the_duty_in_range(steps):
-    """Valid codes, a monotone encoder and pauses: reaches the deeper states without a fault."""
+    """Valid codes, a monotone encoder and pauses: reaches the deeper states without a fault. Plausible as the
+    supervision (issue 12) defines it: the tendon taut (a code above the slack level), the spool turning (at
+    least one count a tick: a still spool under drive is a stall) and a live ADC (the code moves every tick: one
+    code held while the spool turns is a stuck ADC)."""
     sm = machine()
     counts = 0
+    last = None
     sm.step(code_of(0.0), 0, 0, Command.START)
     for k, (code, dc, pause) in enumerate(steps, start=1):
+        if code == last:
+            code = code + 1 if code < 2046 else code - 1
+        last = code
         counts += dc
         out = sm.step(code, counts, k, Command.NONE, pause)
         assert out.state != State.FAULT

@@ -136,7 +136,7 @@ typedef struct {
 /* The Python defaults, in field order (a constant initializer, so a board can keep them in flash). */
 #define PSF_THRESHOLDS_DEFAULTS                                                                              \
     {50, 75, 0.4f, 1.0f, 2000.0f, 4150.0f, 800.0f, 80, 40.0e-6f, 20.0f, 40.0f, true, 4.0e-3f, 1.0f, 0.3f,    \
-     -1.0f, 50, 0.6f, 0.6f, 0.25f, 10, 1, 2046, 40, -1, 0.1f, 120, 0.3f, 0.7e-3f, 210, 3000, 8500, 2000, 2000}
+     -1.0f, 50, 0.6f, 0.6f, 0.25f, 10, 1, 2046, 40, -1, 0.1f, 40, 0.3f, 0.7e-3f, 210, 3000, 8500, 2000, 2000}
 
 /* ---- configuration checks: what psf_finger_init, psf_hand_init, psf_hand_set_thresholds and
  * psf_hand_set_grasp_config return. 0 accepts the config; each refused rule has its own code, so that a
