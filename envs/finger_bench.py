@@ -27,7 +27,6 @@ from .tendon_bank import BACKENDS, BankChannel, ChannelView, TendonBank
 
 _ACTION_SHAPE, _ACTION_NAMES = (1,), ("motor duty",)  # check_action's arguments, built once
 _FAST_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))  # the Box's and numpy/SB3 policies' action dtypes
-_contact_points = pb.getContactPoints  # bound once: the rigid object's contact read, each tick
 
 THUMB = "thumb"  # the ``finger`` name of the thumb IP channel
 # the thumb's grasps: one joint cannot make the adaptive (proximal then distal) grasp
@@ -292,9 +291,8 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
 
     def _bind_hot_path(self, sim: BulletSim, calibration: SeaCalibration) -> None:
         """What :meth:`step` reads each 1 ms tick, bound once per scene (issue 12 item 7: the Python around
-        the physics was ~2/3 of a step): the pybullet client id, the bank's channel-0 rows (views of its
+        the physics was ~2/3 of a step): the bank's channel-0 rows (views of its
         buffers, which it overwrites in place), the calibration's line and the encoder's scale."""
-        self._cid = sim.client._client
         self._q_row = self.bank.q[0]  # (3,) view: [q1, q2, pad]
         self._tension = self.bank.tension  # (1,)
         self._slope, self._intercept = calibration.slope, calibration.intercept
@@ -381,20 +379,8 @@ class FingerBenchEnv(OwnsBulletSim, gym.Env):
     def _contacts(self) -> Tuple[float, float]:
         if self.object is None:
             return 0.0, 0.0
-        obj = self.object
-        if obj.contact is not None:  # soft: the contact model's own forces
-            # the thumb asks for a link no body has: its proximal force is 0 by construction
-            return obj.contact_forces(self.finger_body, self._proximal_link, self._distal_links)
-        # rigid: CylinderObject.contact_forces' sum (same points, same order), with pybullet's function itself
-        # instead of the client wrapper, which builds a partial per call (~4 us of a ~13 us read)
-        prox = dist = 0.0
-        proximal, distal = self._proximal_link, self._distal_links
-        for cp in _contact_points(bodyA=self.finger_body, bodyB=obj.body, physicsClientId=self._cid):
-            if cp[3] == proximal:
-                prox += cp[9]
-            elif cp[3] in distal:
-                dist += cp[9]
-        return prox, dist
+        # the thumb asks for a link no body has: its proximal force is 0 by construction
+        return self.object.contact_forces(self.finger_body, self._proximal_link, self._distal_links)
 
     def _info(self, q: Optional[list] = None, tension: Optional[float] = None) -> Dict[str, Any]:
         """The ground truth (class docstring's **info**); ``q``, ``tension`` as :meth:`_divergence`."""

@@ -509,7 +509,9 @@ class SoftObject:
         if self.contact is not None:
             return self.contact.normal_force_pair(finger_body, (proximal_link,), distal_links)
         prox = dist = 0.0
-        for cp in self.sim.client.getContactPoints(bodyA=finger_body, bodyB=self.body):
+        # pybullet's function with the client's id: the client wrapper builds a partial per call (~4 us of a
+        # ~13 us read, FingerBench's every tick)
+        for cp in pb.getContactPoints(bodyA=finger_body, bodyB=self.body, physicsClientId=self.sim.client._client):
             if cp[3] == proximal_link:
                 prox += cp[9]
             elif cp[3] in distal_links:
